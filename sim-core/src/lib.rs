@@ -1,0 +1,5 @@
+//! `sim-core`: the robot model (URDF + config), rapier physics, terrain and the batched
+//! pose-tracking environment that actor processes step.
+
+pub mod robot;
+pub mod physics;

@@ -1,0 +1,13 @@
+//! Rapier physics for one robot in its own world: building the multibody from a [`Robot`],
+//! the PD/DC-motor actuation, ground colliders, and the sensing the task reads.
+//!
+//! [`Robot`]: crate::robot::Robot
+
+mod convert;
+mod ground;
+mod sim;
+mod state;
+
+pub use ground::Ground;
+pub use sim::{PhysicsConfig, RobotSim, StepReport};
+pub use state::RobotState;

@@ -1,0 +1,433 @@
+//! One robot in one rapier world.
+
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use rapier3d::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::convert::{pose_from_glam, pose_to_glam, rot_from_glam, vec_from_glam, vec_to_glam, x_onto};
+use super::ground::{insert_ground, Ground};
+use super::state::RobotState;
+use crate::robot::{JointKind, Robot, Shape};
+
+/// Physics settings (Isaac Lab values where they carry over).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PhysicsConfig {
+    /// Physics step [s] (200 Hz).
+    pub dt: f64,
+    /// Physics steps per control step (policy at 50 Hz).
+    pub decimation: usize,
+    pub solver_iterations: usize,
+    pub gravity: f64,
+    /// Ground friction; robot friction multiplies it (combine rule "multiply").
+    pub ground_friction: f64,
+    pub robot_friction: f64,
+    /// Base speed beyond which the state counts as a physics failure [m/s].
+    pub max_base_speed: f64,
+}
+
+impl Default for PhysicsConfig {
+    fn default() -> Self {
+        Self {
+            dt: 0.005,
+            decimation: 4,
+            solver_iterations: 1,
+            gravity: 9.81,
+            ground_friction: 1.0,
+            robot_friction: 1.0,
+            max_base_speed: 50.0,
+        }
+    }
+}
+
+/// What happened during one control step.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct StepReport {
+    /// The state went non-finite, exploded or left the world; the env must be reset.
+    pub failed: bool,
+}
+
+/// Marks a collider's role in its `user_data` so contact classification is one lookup.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Role {
+    Foot(usize),
+    Knee,
+    Base,
+    Other,
+}
+
+const GROUND_DATA: u128 = u128::MAX;
+
+impl Role {
+    fn encode(self) -> u128 {
+        match self {
+            Role::Foot(i) => i as u128,
+            Role::Knee => 1 << 20,
+            Role::Base => 2 << 20,
+            Role::Other => 3 << 20,
+        }
+    }
+    fn decode(d: u128) -> Role {
+        match d {
+            d if d < 1 << 20 => Role::Foot(d as usize),
+            d if d == 1 << 20 => Role::Knee,
+            d if d == 2 << 20 => Role::Base,
+            _ => Role::Other,
+        }
+    }
+}
+
+/// Per actuated joint: where to read it and where to apply its torque.
+#[derive(Clone, Debug)]
+struct JointSlot {
+    link: usize,
+    child: RigidBodyHandle,
+    parent: RigidBodyHandle,
+    /// Joint axis in the child body frame.
+    axis: Vector3<f64>,
+    /// Index of the joint's coordinate in the multibody's generalized vectors.
+    dof: usize,
+    prismatic: bool,
+}
+
+pub struct RobotSim {
+    pub config: PhysicsConfig,
+    world: PhysicsWorld,
+    bodies: Vec<RigidBodyHandle>,
+    slots: Vec<JointSlot>,
+    multibody: MultibodyIndex,
+    ground: Vec<ColliderHandle>,
+    ee: Option<(RigidBodyHandle, Isometry3<f64>)>,
+    motors: Vec<crate::robot::DcMotor>,
+    targets: Vec<f64>,
+    state: RobotState,
+}
+
+const ROBOT_GROUP: Group = Group::GROUP_1;
+const GROUND_GROUP: Group = Group::GROUP_2;
+
+impl RobotSim {
+    /// Builds the world: ground colliders and the robot as a floating-base multibody standing at
+    /// its default joint positions with the base at `base_pose`.
+    pub fn new(robot: &Robot, ground: &Ground, config: PhysicsConfig, base_pose: Isometry3<f64>) -> Self {
+        let mut world = PhysicsWorld::new();
+        world.gravity = Vector::new(0.0, 0.0, -config.gravity as f32);
+        let ip = &mut world.integration_parameters;
+        ip.dt = config.dt as f32;
+        ip.num_solver_iterations = config.solver_iterations.max(1);
+
+        let ground_handles = insert_ground(
+            &mut world,
+            ground,
+            InteractionGroups::new(GROUND_GROUP, ROBOT_GROUP, InteractionTestMode::And),
+            config.ground_friction as f32,
+        );
+
+        let model = &robot.model;
+        let q0 = robot.to_model_order(&robot.default_positions());
+        let poses = model.forward_kinematics(&q0);
+
+        let foot_links: Vec<&str> = robot.config.feet.iter().map(String::as_str).collect();
+        let knee_links: Vec<&str> = robot.config.knees.iter().map(String::as_str).collect();
+        let robot_groups = InteractionGroups::new(ROBOT_GROUP, GROUND_GROUP, InteractionTestMode::And);
+
+        let mut bodies = Vec::with_capacity(model.bodies.len());
+        for (bi, body) in model.bodies.iter().enumerate() {
+            let m = &body.mass;
+            let inertia = rapier3d::math::Matrix::from_cols_array(&[
+                m.inertia[(0, 0)] as f32,
+                m.inertia[(1, 0)] as f32,
+                m.inertia[(2, 0)] as f32,
+                m.inertia[(0, 1)] as f32,
+                m.inertia[(1, 1)] as f32,
+                m.inertia[(2, 1)] as f32,
+                m.inertia[(0, 2)] as f32,
+                m.inertia[(1, 2)] as f32,
+                m.inertia[(2, 2)] as f32,
+            ]);
+            let props = MassProperties::with_inertia_matrix(vec_to_glam(&m.com), m.mass as f32, inertia);
+            let rb = RigidBodyBuilder::dynamic()
+                .pose(pose_to_glam(&(base_pose * poses[bi])))
+                .additional_mass_properties(props)
+                .can_sleep(false)
+                .build();
+            let handle = world.insert_body(rb);
+            for c in &body.colliders {
+                let role = if let Some(i) = foot_links.iter().position(|l| *l == c.link) {
+                    Role::Foot(i)
+                } else if knee_links.contains(&c.link.as_str()) {
+                    Role::Knee
+                } else if bi == 0 {
+                    Role::Base
+                } else {
+                    Role::Other
+                };
+                let builder = match &c.shape {
+                    Shape::Box { half_extents: h } => ColliderBuilder::cuboid(h.x as f32, h.y as f32, h.z as f32),
+                    // parry cylinders are y-aligned; URDF's are z-aligned: rotated below.
+                    Shape::Cylinder { radius, half_length } => ColliderBuilder::cylinder(*half_length as f32, *radius as f32),
+                    Shape::Capsule { radius, half_length } => ColliderBuilder::capsule_z(*half_length as f32, *radius as f32),
+                    Shape::Sphere { radius } => ColliderBuilder::ball(*radius as f32),
+                };
+                let mut pose = c.pose;
+                if matches!(c.shape, Shape::Cylinder { .. }) {
+                    pose *= UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2);
+                }
+                let col = builder
+                    .position(pose_to_glam(&pose))
+                    .density(0.0)
+                    .friction(config.robot_friction as f32)
+                    .friction_combine_rule(CoefficientCombineRule::Multiply)
+                    .restitution(0.0)
+                    .collision_groups(robot_groups)
+                    .user_data(role.encode())
+                    .build();
+                world.insert_collider(col, Some(handle));
+            }
+            bodies.push(handle);
+        }
+
+        for joint in &model.joints {
+            let frame2 = x_onto(&joint.axis);
+            let frame1 = joint.origin * frame2;
+            let locked = match joint.kind {
+                JointKind::Prismatic => JointAxesMask::LOCKED_PRISMATIC_AXES,
+                _ => JointAxesMask::LOCKED_REVOLUTE_AXES,
+            };
+            let mut b = GenericJointBuilder::new(locked)
+                .local_frame1(pose_to_glam(&frame1))
+                .local_frame2(pose_to_glam(&Isometry3::from_parts(Default::default(), frame2)));
+            let axis = if joint.kind == JointKind::Prismatic { JointAxis::LinX } else { JointAxis::AngX };
+            // Limits wider than a full turn are no limits (ANYmal's ±3π HFE/KFE).
+            if joint.is_limited() && joint.upper - joint.lower < 2.0 * std::f64::consts::PI {
+                b = b.limits(axis, [joint.lower as f32, joint.upper as f32]);
+            }
+            world
+                .insert_multibody_joint(bodies[joint.parent], bodies[joint.child], b.build())
+                .expect("a tree of joints always forms a multibody");
+        }
+
+        let link_of = |h: RigidBodyHandle| world.multibody_joints.rigid_body_link(h).copied().expect("body is in the multibody");
+        let multibody = link_of(bodies[0]).multibody;
+        let mut slots = Vec::with_capacity(robot.joints.len());
+        for aj in &robot.joints {
+            let j = &model.joints[aj.model_joint];
+            let link = link_of(bodies[j.child]).id;
+            slots.push(JointSlot {
+                link,
+                child: bodies[j.child],
+                parent: bodies[j.parent],
+                axis: j.axis.into_inner(),
+                dof: 0,
+                prismatic: j.kind == JointKind::Prismatic,
+            });
+        }
+        {
+            let mb = world.multibody_joints.get_multibody_mut(multibody).expect("multibody exists");
+            for (slot, aj) in slots.iter_mut().zip(&robot.joints) {
+                slot.dof = mb.link(slot.link).expect("link exists").assembly_id();
+                mb.armature_mut()[slot.dof] = aj.motor.armature as f32;
+            }
+        }
+
+        let ee = robot.config.ee_link.as_ref().map(|l| {
+            let f = model.frame(l).expect("validated by Robot::new");
+            (bodies[f.body], f.pose)
+        });
+        let n = robot.joints.len();
+        let mut sim = Self {
+            config,
+            world,
+            bodies,
+            slots,
+            multibody,
+            ground: ground_handles,
+            ee,
+            motors: robot.joints.iter().map(|j| j.motor.clone()).collect(),
+            targets: robot.default_positions(),
+            state: RobotState::new(n, robot.feet.len()),
+        };
+        sim.set_joint_state(&robot.default_positions(), &vec![0.0; n]);
+        sim.refresh_state();
+        sim
+    }
+
+    pub fn state(&self) -> &RobotState {
+        &self.state
+    }
+
+    pub fn num_joints(&self) -> usize {
+        self.slots.len()
+    }
+
+    pub fn ground_colliders(&self) -> &[ColliderHandle] {
+        &self.ground
+    }
+
+    /// Sets the joint position targets the PD controllers track (policy order).
+    pub fn set_targets(&mut self, q_target: &[f64]) {
+        self.targets.copy_from_slice(q_target);
+    }
+
+    /// Advances one control step (`decimation` physics steps), refreshing the sensed state.
+    pub fn step(&mut self) -> StepReport {
+        self.state.knee_contact = false;
+        self.state.base_contact = false;
+        self.state.other_contact = false;
+        for _ in 0..self.config.decimation {
+            self.physics_step();
+            self.read_joints();
+            self.read_contacts();
+        }
+        self.refresh_state();
+        StepReport { failed: !self.healthy() }
+    }
+
+    fn physics_step(&mut self) {
+        for &h in &self.bodies {
+            let rb = &mut self.world.bodies[h];
+            rb.reset_forces(false);
+            rb.reset_torques(false);
+        }
+        for (i, slot) in self.slots.iter().enumerate() {
+            let tau = self.motors[i].torque(self.targets[i], self.state.q[i], self.state.qd[i]);
+            self.state.tau[i] = tau;
+            let child_rot = self.world.bodies[slot.child].rotation();
+            let dir = child_rot * vec_to_glam(&slot.axis);
+            let value = dir * tau as f32;
+            // Equal and opposite: the joint torque acts on the child and reacts on the parent,
+            // so it maps onto exactly this joint's generalized force.
+            if slot.prismatic {
+                let at = self.world.bodies[slot.child].center_of_mass();
+                self.world.bodies[slot.child].add_force(value, false);
+                self.world.bodies[slot.parent].add_force_at_point(-value, at, false);
+            } else {
+                self.world.bodies[slot.child].add_torque(value, false);
+                self.world.bodies[slot.parent].add_torque(-value, false);
+            }
+        }
+        self.world.step();
+    }
+
+    fn read_joints(&mut self) {
+        let mb = self.world.multibody_joints.get_multibody(self.multibody).expect("multibody exists");
+        let vel = mb.generalized_velocity();
+        for (i, slot) in self.slots.iter().enumerate() {
+            let link = mb.link(slot.link).expect("link exists");
+            let c = link.joint().coords();
+            self.state.q[i] = if slot.prismatic { c[0] } else { c[3] } as f64;
+            self.state.qd[i] = vel[slot.dof] as f64;
+        }
+    }
+
+    fn read_contacts(&mut self) {
+        let inv_dt = 1.0 / self.config.dt;
+        self.state.foot_force.iter_mut().for_each(|f| *f = 0.0);
+        for pair in self.world.narrow_phase.contact_pairs() {
+            if !pair.has_any_active_contact() {
+                continue;
+            }
+            let (d1, d2) = (
+                self.world.colliders[pair.collider1].user_data,
+                self.world.colliders[pair.collider2].user_data,
+            );
+            let robot = if d1 == GROUND_DATA { d2 } else { d1 };
+            match Role::decode(robot) {
+                Role::Foot(i) => {
+                    self.state.foot_force[i] += pair.total_impulse().length() as f64 * inv_dt;
+                }
+                Role::Knee => self.state.knee_contact = true,
+                Role::Base => self.state.base_contact = true,
+                Role::Other => self.state.other_contact = true,
+            }
+        }
+    }
+
+    fn refresh_state(&mut self) {
+        self.read_joints();
+        let base = &self.world.bodies[self.bodies[0]];
+        let rot = rot_from_glam(*base.rotation());
+        let s = &mut self.state;
+        s.base_pos = vec_from_glam(base.translation());
+        s.base_rot = rot;
+        let inv = rot.inverse();
+        // rapier's linvel is the centre-of-mass velocity; the base frame origin's velocity is
+        // what an IMU-based estimator reports, so shift it with ω × r.
+        let w = vec_from_glam(base.angvel());
+        let com = vec_from_glam(base.center_of_mass());
+        let v_origin = vec_from_glam(base.linvel()) + w.cross(&(s.base_pos - com));
+        s.base_lin_vel = inv * v_origin;
+        s.base_ang_vel = inv * w;
+        s.projected_gravity = inv * -Vector3::z();
+        if let Some((h, pose)) = self.ee {
+            s.ee_pose = pose_from_glam(self.world.bodies[h].position()) * pose;
+        }
+    }
+
+    fn healthy(&self) -> bool {
+        let s = &self.state;
+        s.is_finite()
+            && s.base_lin_vel.norm() < self.config.max_base_speed
+            && s.base_pos.z > -10.0
+            && s.base_pos.z < 100.0
+    }
+
+    /// Teleports the robot: base pose, zero base velocity, joint positions/velocities (policy
+    /// order). Targets are set to `q` so the PD holds the new pose.
+    pub fn reset(&mut self, base_pose: &Isometry3<f64>, q: &[f64], qd: &[f64]) {
+        let root = self.bodies[0];
+        self.world.bodies[root].set_position(pose_to_glam(base_pose), true);
+        self.set_joint_state(q, qd);
+        self.targets.copy_from_slice(q);
+        self.state.tau.iter_mut().for_each(|t| *t = 0.0);
+        self.refresh_state();
+    }
+
+    fn set_joint_state(&mut self, q: &[f64], qd: &[f64]) {
+        let mb = self.world.multibody_joints.get_multibody_mut(self.multibody).expect("multibody exists");
+        for (i, slot) in self.slots.iter().enumerate() {
+            let link = mb.link_mut(slot.link).expect("link exists");
+            let c = link.joint.coords();
+            let current = if slot.prismatic { c[0] } else { c[3] };
+            link.joint.apply_displacement(&[q[i] as f32 - current]);
+        }
+        let mut vel = mb.generalized_velocity_mut();
+        vel.fill(0.0);
+        for (i, slot) in self.slots.iter().enumerate() {
+            vel[slot.dof] = qd[i] as f32;
+        }
+        mb.forward_kinematics(&self.world.bodies, true);
+        mb.update_rigid_bodies(&mut self.world.bodies, true);
+        for &h in &self.bodies {
+            let rb = &mut self.world.bodies[h];
+            rb.set_linvel(Vector::ZERO, false);
+            rb.set_angvel(Vector::ZERO, false);
+        }
+        self.state.q.copy_from_slice(q);
+        self.state.qd.copy_from_slice(qd);
+    }
+
+    /// Adds a velocity to the base (a push), in the world frame.
+    pub fn push_base(&mut self, dv: Vector3<f64>) {
+        let mb = self.world.multibody_joints.get_multibody_mut(self.multibody).expect("multibody exists");
+        let mut vel = mb.generalized_velocity_mut();
+        for k in 0..3 {
+            vel[k] += dv[k] as f32;
+        }
+    }
+
+    /// Total mass of the robot as simulated [kg].
+    pub fn total_mass(&self) -> f64 {
+        self.bodies.iter().map(|&h| self.world.bodies[h].mass() as f64).sum()
+    }
+
+    /// World pose of a model body.
+    pub fn body_pose(&self, body: usize) -> Isometry3<f64> {
+        pose_from_glam(self.world.bodies[self.bodies[body]].position())
+    }
+
+    #[doc(hidden)]
+    pub fn world(&self) -> &PhysicsWorld {
+        &self.world
+    }
+}
