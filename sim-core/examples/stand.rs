@@ -2,7 +2,7 @@
 //! `cargo run -p sim-core --example stand -- [robot.toml] [seconds]`
 
 use nalgebra::Isometry3;
-use sim_core::physics::{Ground, PhysicsConfig, RobotSim};
+use sim_core::physics::{flat_tile, PhysicsConfig, RobotSim};
 use sim_core::robot::Robot;
 
 fn main() {
@@ -12,7 +12,7 @@ fn main() {
     let robot = Robot::load(std::path::Path::new(&path)).unwrap_or_else(|e| panic!("{e}"));
     let config = PhysicsConfig::default();
     let control_dt = config.dt * config.decimation as f64;
-    let mut sim = RobotSim::new(&robot, &Ground::flat(), config, Isometry3::translation(0.0, 0.0, robot.config.init_height));
+    let mut sim = RobotSim::new(&robot, &flat_tile(8.0), config, Isometry3::translation(0.0, 0.0, robot.config.init_height));
     println!("mass {:.2} kg", robot.model.total_mass());
     let q0 = robot.to_model_order(&robot.default_positions());
     let poses = robot.model.forward_kinematics(&q0);

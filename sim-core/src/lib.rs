@@ -3,3 +3,5 @@
 
 pub mod robot;
 pub mod physics;
+pub mod terrain;
+pub mod env;

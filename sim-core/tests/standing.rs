@@ -1,7 +1,7 @@
 //! The robot holds its default stance under the PD/DC-motor controllers.
 
 use nalgebra::{Isometry3, Vector3};
-use sim_core::physics::{Ground, PhysicsConfig, RobotSim};
+use sim_core::physics::{flat_tile, PhysicsConfig, RobotSim};
 use sim_core::robot::Robot;
 use std::path::Path;
 
@@ -18,7 +18,7 @@ fn stands_ten_seconds_on_flat_ground() {
     let robot = alma();
     let config = PhysicsConfig::default();
     let control_dt = config.dt * config.decimation as f64;
-    let mut sim = RobotSim::new(&robot, &Ground::flat(), config, Isometry3::translation(0.0, 0.0, robot.config.init_height));
+    let mut sim = RobotSim::new(&robot, &flat_tile(8.0), config, Isometry3::translation(0.0, 0.0, robot.config.init_height));
     let settle = (1.0 / control_dt) as usize;
     for _ in 0..settle {
         assert!(!sim.step().failed);
@@ -55,7 +55,7 @@ fn stands_ten_seconds_on_flat_ground() {
 fn applied_torque_follows_the_dc_motor_law() {
     let robot = alma();
     let config = PhysicsConfig { decimation: 1, ..Default::default() };
-    let mut sim = RobotSim::new(&robot, &Ground::flat(), config, Isometry3::translation(0.0, 0.0, robot.config.init_height));
+    let mut sim = RobotSim::new(&robot, &flat_tile(8.0), config, Isometry3::translation(0.0, 0.0, robot.config.init_height));
     let mut targets = robot.default_positions();
     // Large target offsets so that some joints saturate on the torque-speed envelope.
     for (i, t) in targets.iter_mut().enumerate() {

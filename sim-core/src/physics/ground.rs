@@ -1,77 +1,86 @@
-//! Static ground colliders for one env's world.
+//! Static ground colliders for one env's world: its terrain tile (in tile-local coordinates)
+//! plus a flat band around it, so a robot that wanders off its tile steps onto level ground
+//! (every tile's outer edge is at z = 0) instead of falling out of the world.
 
 use rapier3d::prelude::*;
 
-use super::convert::vec_to_glam;
+use crate::terrain::{BoxShape, TileGeometry};
 
-/// Terrain as the physics sees it, in the env's local frame (z up).
-#[derive(Clone, Debug)]
-pub enum Ground {
-    /// Axis-aligned boxes: (centre, half extents).
-    Boxes(Vec<([f32; 3], [f32; 3])>),
-    /// A height field of `nx × ny` vertices spaced `spacing` apart, centred on the origin;
-    /// `heights[iy * nx + ix]` is the height of the vertex at
-    /// x = (ix − (nx−1)/2)·spacing, y = (iy − (ny−1)/2)·spacing.
-    HeightField {
-        nx: usize,
-        ny: usize,
-        spacing: f32,
-        heights: Vec<f32>,
-    },
+/// Width of the flat band around the tile [m].
+const BORDER: f32 = 20.0;
+/// Depth of the border slab below z = 0 [m].
+const BORDER_DEPTH: f32 = 1.0;
+
+/// A flat tile `size` metres wide with its top at z = 0.
+pub fn flat_tile(size: f32) -> TileGeometry {
+    let h = size / 2.0;
+    TileGeometry::Boxes(vec![BoxShape {
+        center: [0.0, 0.0, -BORDER_DEPTH / 2.0],
+        half_extents: [h, h, BORDER_DEPTH / 2.0],
+    }])
 }
 
-impl Ground {
-    /// An infinite-looking flat floor with its top at z = 0.
-    pub fn flat() -> Self {
-        Ground::Boxes(vec![([0.0, 0.0, -0.5], [50.0, 50.0, 0.5])])
+/// Half extents of the tile's footprint.
+fn footprint(tile: &TileGeometry) -> [f32; 2] {
+    match tile {
+        TileGeometry::Boxes(boxes) => {
+            let mut m = [0.0f32; 2];
+            for b in boxes {
+                for a in 0..2 {
+                    m[a] = m[a].max(b.center[a].abs() + b.half_extents[a]);
+                }
+            }
+            m
+        }
+        TileGeometry::HeightField { nx, ny, scale, .. } => {
+            [(*nx as f32 - 1.0) * scale / 2.0, (*ny as f32 - 1.0) * scale / 2.0]
+        }
     }
 }
 
 pub(crate) fn insert_ground(
     world: &mut PhysicsWorld,
-    ground: &Ground,
+    tile: &TileGeometry,
     groups: InteractionGroups,
     friction: f32,
+    user_data: u128,
 ) -> Vec<ColliderHandle> {
     let material = |b: ColliderBuilder| {
         b.friction(friction)
             .restitution(0.0)
             .friction_combine_rule(CoefficientCombineRule::Multiply)
             .collision_groups(groups)
-            .user_data(u128::MAX)
+            .user_data(user_data)
     };
-    match ground {
-        Ground::Boxes(boxes) => boxes
-            .iter()
-            .map(|(c, h)| {
-                let col = material(ColliderBuilder::cuboid(h[0], h[1], h[2]))
-                    .translation(Vector::new(c[0], c[1], c[2]));
-                world.insert_collider(col, None)
-            })
-            .collect(),
-        Ground::HeightField {
-            nx,
-            ny,
-            spacing,
-            heights,
-        } => {
-            // parry's height field is y-up with rows along z and columns along x. We rotate it
-            // a quarter turn about x (local y → world z, local z → world −y), so local row i
-            // (z increasing) is world y decreasing: row i ↔ our iy = ny − 1 − i.
-            let mut data = rapier3d::parry::utils::Array2::zeros(*ny, *nx);
-            for i in 0..*ny {
-                for j in 0..*nx {
-                    data[(i, j)] = heights[(ny - 1 - i) * nx + j];
-                }
+    let mut handles = Vec::new();
+    let cuboid = |world: &mut PhysicsWorld, handles: &mut Vec<ColliderHandle>, c: [f32; 3], h: [f32; 3]| {
+        let col = material(ColliderBuilder::cuboid(h[0], h[1], h[2])).translation(Vector::new(c[0], c[1], c[2]));
+        handles.push(world.insert_collider(col, None));
+    };
+    match tile {
+        TileGeometry::Boxes(boxes) => {
+            for b in boxes {
+                cuboid(world, &mut handles, b.center, b.half_extents);
             }
-            let scale = vec_to_glam(&nalgebra::Vector3::new(
-                (*nx as f64 - 1.0) * *spacing as f64,
-                1.0,
-                (*ny as f64 - 1.0) * *spacing as f64,
-            ));
-            let col = material(ColliderBuilder::heightfield(data, scale))
-                .rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0));
-            vec![world.insert_collider(col, None)]
+        }
+        TileGeometry::HeightField { nx, ny, scale, heights } => {
+            // Mapping documented in `terrain::geometry`: parry's height field is y-up with
+            // rows along its z; the (x, y, z) → (y, z, x) rotation keeps the triangle split
+            // that `TileGeometry::height_at_local` assumes.
+            let data = rapier3d::parry::utils::Array2::new(*nx, *ny, heights.clone());
+            let scale = Vector::new((*ny as f32 - 1.0) * scale, 1.0, (*nx as f32 - 1.0) * scale);
+            let rot = Rotation::from_xyzw(0.5, 0.5, 0.5, 0.5);
+            let col = material(ColliderBuilder::heightfield(data, scale)).position(Pose::from_parts(Vector::ZERO, rot));
+            handles.push(world.insert_collider(col, None));
         }
     }
+    // The flat band: four slabs framing the tile, tops at z = 0.
+    let [hx, hy] = footprint(tile);
+    let z = -BORDER_DEPTH / 2.0;
+    let (bx, bz) = (hx + BORDER, BORDER_DEPTH / 2.0);
+    cuboid(world, &mut handles, [0.0, hy + BORDER / 2.0, z], [bx, BORDER / 2.0, bz]);
+    cuboid(world, &mut handles, [0.0, -hy - BORDER / 2.0, z], [bx, BORDER / 2.0, bz]);
+    cuboid(world, &mut handles, [hx + BORDER / 2.0, 0.0, z], [BORDER / 2.0, hy, bz]);
+    cuboid(world, &mut handles, [-hx - BORDER / 2.0, 0.0, z], [BORDER / 2.0, hy, bz]);
+    handles
 }

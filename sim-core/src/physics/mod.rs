@@ -8,6 +8,6 @@ mod ground;
 mod sim;
 mod state;
 
-pub use ground::Ground;
+pub use ground::flat_tile;
 pub use sim::{PhysicsConfig, RobotSim, StepReport};
 pub use state::RobotState;

@@ -5,7 +5,8 @@ use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::convert::{pose_from_glam, pose_to_glam, rot_from_glam, vec_from_glam, vec_to_glam, x_onto};
-use super::ground::{insert_ground, Ground};
+use super::ground::insert_ground;
+use crate::terrain::TileGeometry;
 use super::state::RobotState;
 use crate::robot::{JointKind, Robot, Shape};
 
@@ -100,6 +101,8 @@ pub struct RobotSim {
     ee: Option<(RigidBodyHandle, Isometry3<f64>)>,
     motors: Vec<crate::robot::DcMotor>,
     targets: Vec<f64>,
+    /// The default stance: the targets a reset starts from (a zero action).
+    default_targets: Vec<f64>,
     state: RobotState,
 }
 
@@ -109,7 +112,7 @@ const GROUND_GROUP: Group = Group::GROUP_2;
 impl RobotSim {
     /// Builds the world: ground colliders and the robot as a floating-base multibody standing at
     /// its default joint positions with the base at `base_pose`.
-    pub fn new(robot: &Robot, ground: &Ground, config: PhysicsConfig, base_pose: Isometry3<f64>) -> Self {
+    pub fn new(robot: &Robot, ground: &TileGeometry, config: PhysicsConfig, base_pose: Isometry3<f64>) -> Self {
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -config.gravity as f32);
         let ip = &mut world.integration_parameters;
@@ -121,6 +124,7 @@ impl RobotSim {
             ground,
             InteractionGroups::new(GROUND_GROUP, ROBOT_GROUP, InteractionTestMode::And),
             config.ground_friction as f32,
+            GROUND_DATA,
         );
 
         let model = &robot.model;
@@ -245,6 +249,7 @@ impl RobotSim {
             ee,
             motors: robot.joints.iter().map(|j| j.motor.clone()).collect(),
             targets: robot.default_positions(),
+            default_targets: robot.default_positions(),
             state: RobotState::new(n, robot.feet.len()),
         };
         sim.set_joint_state(&robot.default_positions(), &vec![0.0; n]);
@@ -373,12 +378,12 @@ impl RobotSim {
     }
 
     /// Teleports the robot: base pose, zero base velocity, joint positions/velocities (policy
-    /// order). Targets are set to `q` so the PD holds the new pose.
+    /// order). Targets return to the default stance, what a zero action commands.
     pub fn reset(&mut self, base_pose: &Isometry3<f64>, q: &[f64], qd: &[f64]) {
         let root = self.bodies[0];
         self.world.bodies[root].set_position(pose_to_glam(base_pose), true);
         self.set_joint_state(q, qd);
-        self.targets.copy_from_slice(q);
+        self.targets.copy_from_slice(&self.default_targets);
         self.state.tau.iter_mut().for_each(|t| *t = 0.0);
         self.refresh_state();
     }
