@@ -6,10 +6,18 @@ use sim_core::physics::{flat_tile, PhysicsConfig, RobotSim};
 use sim_core::robot::Robot;
 
 fn main() {
-    let steps: usize = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(2000);
+    let steps: usize = std::env::args()
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(2000);
     let robot = Robot::load(std::path::Path::new("assets/robots/alma/robot.toml")).unwrap();
     let config = PhysicsConfig::default();
-    let mut sim = RobotSim::new(&robot, &flat_tile(8.0), config.clone(), Isometry3::translation(0.0, 0.0, robot.config.init_height));
+    let mut sim = RobotSim::new(
+        &robot,
+        &flat_tile(8.0),
+        config.clone(),
+        Isometry3::translation(0.0, 0.0, robot.config.init_height),
+    );
     for _ in 0..100 {
         sim.step();
     }

@@ -7,18 +7,29 @@ use sim_core::robot::Robot;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let path = args.get(1).cloned().unwrap_or_else(|| "assets/robots/alma/robot.toml".into());
+    let path = args
+        .get(1)
+        .cloned()
+        .unwrap_or_else(|| "assets/robots/alma/robot.toml".into());
     let seconds: f64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(3.0);
     let robot = Robot::load(std::path::Path::new(&path)).unwrap_or_else(|e| panic!("{e}"));
     let config = PhysicsConfig::default();
     let control_dt = config.dt * config.decimation as f64;
-    let mut sim = RobotSim::new(&robot, &flat_tile(8.0), config, Isometry3::translation(0.0, 0.0, robot.config.init_height));
+    let mut sim = RobotSim::new(
+        &robot,
+        &flat_tile(8.0),
+        config,
+        Isometry3::translation(0.0, 0.0, robot.config.init_height),
+    );
     println!("mass {:.2} kg", robot.model.total_mass());
     let q0 = robot.to_model_order(&robot.default_positions());
     let poses = robot.model.forward_kinematics(&q0);
     for (&b, name) in robot.feet.iter().zip(&robot.config.feet) {
         let f = robot.model.frame(name).unwrap();
-        println!("{name} at default stance, base frame: {:?}", (poses[b] * f.pose).translation.vector.as_slice());
+        println!(
+            "{name} at default stance, base frame: {:?}",
+            (poses[b] * f.pose).translation.vector.as_slice()
+        );
     }
     for i in 0..(seconds / control_dt) as usize {
         let r = sim.step();

@@ -6,11 +6,19 @@ use sim_core::robot::Robot;
 use std::path::Path;
 
 fn alma() -> Robot {
-    Robot::load(&Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/robots/alma/robot.toml"))).unwrap()
+    Robot::load(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../assets/robots/alma/robot.toml"
+    )))
+    .unwrap()
 }
 
 fn feet_xy(robot: &Robot, sim: &RobotSim) -> Vec<Vector3<f64>> {
-    robot.feet.iter().map(|&b| sim.body_pose(b).translation.vector).collect()
+    robot
+        .feet
+        .iter()
+        .map(|&b| sim.body_pose(b).translation.vector)
+        .collect()
 }
 
 #[test]
@@ -18,7 +26,12 @@ fn stands_ten_seconds_on_flat_ground() {
     let robot = alma();
     let config = PhysicsConfig::default();
     let control_dt = config.dt * config.decimation as f64;
-    let mut sim = RobotSim::new(&robot, &flat_tile(8.0), config, Isometry3::translation(0.0, 0.0, robot.config.init_height));
+    let mut sim = RobotSim::new(
+        &robot,
+        &flat_tile(8.0),
+        config,
+        Isometry3::translation(0.0, 0.0, robot.config.init_height),
+    );
     let settle = (1.0 / control_dt) as usize;
     for _ in 0..settle {
         assert!(!sim.step().failed);
@@ -31,7 +44,10 @@ fn stands_ten_seconds_on_flat_ground() {
     for i in 0..steps {
         assert!(!sim.step().failed, "physics failure at step {i}");
         let s = sim.state();
-        assert!(!s.knee_contact && !s.base_contact, "knee/base touched the ground at step {i}");
+        assert!(
+            !s.knee_contact && !s.base_contact,
+            "knee/base touched the ground at step {i}"
+        );
         if i >= steps - 100 {
             force_sum += s.foot_force.iter().sum::<f64>();
             samples += 1;
@@ -39,8 +55,15 @@ fn stands_ten_seconds_on_flat_ground() {
     }
     let s = sim.state();
     let drift = (s.base_pos.z - z0).abs();
-    assert!(drift < 0.03, "base height drifted {drift:.4} m (from {z0:.3})");
-    assert!(s.tilt().to_degrees() < 5.0, "tilt {:.2}°", s.tilt().to_degrees());
+    assert!(
+        drift < 0.03,
+        "base height drifted {drift:.4} m (from {z0:.3})"
+    );
+    assert!(
+        s.tilt().to_degrees() < 5.0,
+        "tilt {:.2}°",
+        s.tilt().to_degrees()
+    );
     for (a, b) in feet0.iter().zip(feet_xy(&robot, &sim)) {
         let slide = (a.xy() - b.xy()).norm();
         assert!(slide < 0.01, "a foot slid {slide:.4} m");
@@ -48,14 +71,25 @@ fn stands_ten_seconds_on_flat_ground() {
     assert_eq!(s.feet_in_contact(1.0), 4);
     let weight = sim.total_mass() * 9.81;
     let mean = force_sum / samples as f64;
-    assert!((mean - weight).abs() / weight < 0.02, "foot forces {mean:.1} N vs weight {weight:.1} N");
+    assert!(
+        (mean - weight).abs() / weight < 0.02,
+        "foot forces {mean:.1} N vs weight {weight:.1} N"
+    );
 }
 
 #[test]
 fn applied_torque_follows_the_dc_motor_law() {
     let robot = alma();
-    let config = PhysicsConfig { decimation: 1, ..Default::default() };
-    let mut sim = RobotSim::new(&robot, &flat_tile(8.0), config, Isometry3::translation(0.0, 0.0, robot.config.init_height));
+    let config = PhysicsConfig {
+        decimation: 1,
+        ..Default::default()
+    };
+    let mut sim = RobotSim::new(
+        &robot,
+        &flat_tile(8.0),
+        config,
+        Isometry3::translation(0.0, 0.0, robot.config.init_height),
+    );
     let mut targets = robot.default_positions();
     // Large target offsets so that some joints saturate on the torque-speed envelope.
     for (i, t) in targets.iter_mut().enumerate() {
@@ -68,7 +102,13 @@ fn applied_torque_follows_the_dc_motor_law() {
         sim.step();
         for (i, j) in robot.joints.iter().enumerate() {
             let expect = j.motor.torque(targets[i], q[i], qd[i]);
-            assert!((sim.state().tau[i] - expect).abs() < 1e-9, "joint {}: {} vs {}", j.name, sim.state().tau[i], expect);
+            assert!(
+                (sim.state().tau[i] - expect).abs() < 1e-9,
+                "joint {}: {} vs {}",
+                j.name,
+                sim.state().tau[i],
+                expect
+            );
             if (expect.abs() - j.motor.effort_limit).abs() < 1e-9 {
                 saturated += 1;
             }

@@ -51,7 +51,10 @@ fn fixed_chain_merges_mass_com_and_inertia() {
     assert!((c.pose.translation.vector - nalgebra::Vector3::new(0.2, 0.0, 0.1)).norm() < 1e-12);
     assert!(matches!(c.shape, Shape::Box { .. }));
     assert_eq!(m.joints[0].parent, 0);
-    assert!((m.joints[0].origin.translation.vector - nalgebra::Vector3::new(0.2, 0.0, -0.1)).norm() < 1e-12);
+    assert!(
+        (m.joints[0].origin.translation.vector - nalgebra::Vector3::new(0.2, 0.0, -0.1)).norm()
+            < 1e-12
+    );
 }
 
 fn err(parts: &[String]) -> ModelError {
@@ -60,15 +63,25 @@ fn err(parts: &[String]) -> ModelError {
 
 #[test]
 fn missing_parent_is_named() {
-    let e = err(&[link("base", 1.0), link("a", 1.0), joint("j", "revolute", "nowhere", "a", "0 0 0")]);
-    assert!(matches!(&e, ModelError::MissingParent { joint, link } if joint == "j" && link == "nowhere"), "{e}");
+    let e = err(&[
+        link("base", 1.0),
+        link("a", 1.0),
+        joint("j", "revolute", "nowhere", "a", "0 0 0"),
+    ]);
+    assert!(
+        matches!(&e, ModelError::MissingParent { joint, link } if joint == "j" && link == "nowhere"),
+        "{e}"
+    );
     assert!(e.to_string().contains("nowhere"));
 }
 
 #[test]
 fn two_roots_are_named() {
     let e = err(&[link("base", 1.0), link("stray", 1.0)]);
-    assert!(matches!(&e, ModelError::SeveralRoots(r) if r.contains(&"stray".to_string())), "{e}");
+    assert!(
+        matches!(&e, ModelError::SeveralRoots(r) if r.contains(&"stray".to_string())),
+        "{e}"
+    );
 }
 
 #[test]
@@ -88,32 +101,59 @@ fn cycle_is_found() {
 #[test]
 fn non_positive_definite_inertia_names_link() {
     let bad = r#"<link name="bad"><inertial><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="-0.01"/></inertial></link>"#;
-    let e = err(&[link("base", 1.0), bad.to_string(), joint("j", "revolute", "base", "bad", "0 0 0")]);
-    assert!(matches!(&e, ModelError::BadInertia { link, .. } if link == "bad"), "{e}");
+    let e = err(&[
+        link("base", 1.0),
+        bad.to_string(),
+        joint("j", "revolute", "base", "bad", "0 0 0"),
+    ]);
+    assert!(
+        matches!(&e, ModelError::BadInertia { link, .. } if link == "bad"),
+        "{e}"
+    );
 }
 
 #[test]
 fn nan_is_refused_with_element() {
-    let e = err(&[link("base", 1.0), link("a", 1.0), joint("j", "revolute", "base", "a", "0 NaN 0")]);
-    assert!(matches!(&e, ModelError::NotFinite { element, .. } if element.contains("`j`")), "{e}");
+    let e = err(&[
+        link("base", 1.0),
+        link("a", 1.0),
+        joint("j", "revolute", "base", "a", "0 NaN 0"),
+    ]);
+    assert!(
+        matches!(&e, ModelError::NotFinite { element, .. } if element.contains("`j`")),
+        "{e}"
+    );
 }
 
 #[test]
 fn massless_moving_body_is_refused() {
-    let e = err(&[link("base", 1.0), "<link name=\"ghost\"/>".into(), joint("j", "revolute", "base", "ghost", "0 0 0")]);
-    assert!(matches!(&e, ModelError::BadInertia { link, .. } if link == "ghost"), "{e}");
+    let e = err(&[
+        link("base", 1.0),
+        "<link name=\"ghost\"/>".into(),
+        joint("j", "revolute", "base", "ghost", "0 0 0"),
+    ]);
+    assert!(
+        matches!(&e, ModelError::BadInertia { link, .. } if link == "ghost"),
+        "{e}"
+    );
 }
 
 #[test]
 fn malformed_xml_is_a_parse_error() {
-    assert!(matches!(load_urdf_str("<robot name=\"x\"><link name=\"a\">"), Err(ModelError::Parse(_))));
+    assert!(matches!(
+        load_urdf_str("<robot name=\"x\"><link name=\"a\">"),
+        Err(ModelError::Parse(_))
+    ));
 }
 
 #[test]
 fn revolute_without_limits_is_refused() {
     let j = r#"<joint name="j" type="revolute"><parent link="base"/><child link="a"/><axis xyz="1 0 0"/></joint>"#;
     let e = err(&[link("base", 1.0), link("a", 1.0), j.to_string()]);
-    assert!(matches!(&e, ModelError::BadJoint { joint, .. } if joint == "j"), "{e}");
+    assert!(
+        matches!(&e, ModelError::BadJoint { joint, .. } if joint == "j"),
+        "{e}"
+    );
 }
 
 fn assets() -> &'static Path {
@@ -149,7 +189,10 @@ fn config_with_unknown_joint_is_named() {
     let alma = std::fs::read_to_string(assets().join("alma/robot.toml")).unwrap();
     let urdf = assets().join("alma/alma.urdf");
     let bad = alma
-        .replace("urdf = \"alma.urdf\"", &format!("urdf = {:?}", urdf.to_str().unwrap()))
+        .replace(
+            "urdf = \"alma.urdf\"",
+            &format!("urdf = {:?}", urdf.to_str().unwrap()),
+        )
         .replacen("\"SH_ROT\"", "\"SH_ROTT\"", 1);
     let p = dir.join("robot.toml");
     std::fs::write(&p, bad).unwrap();

@@ -62,7 +62,13 @@ impl InitialStateBank {
     /// Builds the bank for the tiles in `tiles` (indices into `terrain.tiles()`), in parallel.
     /// A tile where every drop fell over keeps the default pose on its centre platform, so a
     /// reset always has somewhere to go.
-    pub fn build(robot: &Robot, terrain: &Terrain, tiles: &[usize], physics: &PhysicsConfig, config: &BankConfig) -> Self {
+    pub fn build(
+        robot: &Robot,
+        terrain: &Terrain,
+        tiles: &[usize],
+        physics: &PhysicsConfig,
+        config: &BankConfig,
+    ) -> Self {
         let control_dt = physics.dt * physics.decimation as f64;
         let settle_steps = (config.settle_time / control_dt).ceil() as usize;
         let all = terrain.tiles();
@@ -71,11 +77,16 @@ impl InitialStateBank {
             .par_iter()
             .map(|&ti| {
                 let tile = &all[ti];
-                let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ (ti as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+                let mut rng = ChaCha8Rng::seed_from_u64(
+                    config.seed ^ (ti as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+                );
                 let mut kept = Vec::new();
                 let mut sim: Option<RobotSim> = None;
                 for _ in 0..config.drops_per_tile {
-                    let (x, y) = (rng.random_range(-config.spread..=config.spread), rng.random_range(-config.spread..=config.spread));
+                    let (x, y) = (
+                        rng.random_range(-config.spread..=config.spread),
+                        rng.random_range(-config.spread..=config.spread),
+                    );
                     let yaw = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
                     let ground = tile_height_max(terrain, tile.center, x, y);
                     let pose = Isometry3::from_parts(
@@ -88,7 +99,9 @@ impl InitialStateBank {
                             s.reset(&pose, &q0, &vec![0.0; q0.len()]);
                             s
                         }
-                        None => sim.insert(RobotSim::new(robot, &tile.geometry, physics.clone(), pose)),
+                        None => {
+                            sim.insert(RobotSim::new(robot, &tile.geometry, physics.clone(), pose))
+                        }
                     };
                     let mut failed = false;
                     for _ in 0..settle_steps {
@@ -102,7 +115,10 @@ impl InitialStateBank {
                         && !s.base_contact;
                     if stable {
                         kept.push(InitialState {
-                            base_pose: Isometry3::from_parts(Translation3::from(s.base_pos), s.base_rot),
+                            base_pose: Isometry3::from_parts(
+                                Translation3::from(s.base_pos),
+                                s.base_rot,
+                            ),
                             q: s.q.clone(),
                         });
                     }
@@ -111,7 +127,11 @@ impl InitialStateBank {
                 if kept.is_empty() {
                     let o = tile.origin;
                     kept.push(InitialState {
-                        base_pose: Isometry3::translation(0.0, 0.0, (o[2] as f64) + robot.config.init_height),
+                        base_pose: Isometry3::translation(
+                            0.0,
+                            0.0,
+                            (o[2] as f64) + robot.config.init_height,
+                        ),
                         q: robot.default_positions(),
                     });
                 }
@@ -124,8 +144,17 @@ impl InitialStateBank {
             kept_total += n;
             per_tile[ti] = kept;
         }
-        tracing::info!(tried, kept = kept_total, tiles = tiles.len(), "initial-state bank built");
-        Self { per_tile, tried, kept: kept_total }
+        tracing::info!(
+            tried,
+            kept = kept_total,
+            tiles = tiles.len(),
+            "initial-state bank built"
+        );
+        Self {
+            per_tile,
+            tried,
+            kept: kept_total,
+        }
     }
 
     /// The states recorded on a tile (never empty for a tile the bank was built for).
@@ -135,7 +164,10 @@ impl InitialStateBank {
 
     pub fn sample<R: Rng>(&self, tile: usize, rng: &mut R) -> &InitialState {
         let s = &self.per_tile[tile];
-        assert!(!s.is_empty(), "initial-state bank was not built for tile {tile}");
+        assert!(
+            !s.is_empty(),
+            "initial-state bank was not built for tile {tile}"
+        );
         &s[rng.random_range(0..s.len())]
     }
 }
@@ -146,7 +178,9 @@ fn tile_height_max(terrain: &Terrain, center: [f32; 2], x: f64, y: f64) -> f64 {
     let mut h = f32::MIN;
     for dx in [-0.5f64, 0.0, 0.5] {
         for dy in [-0.4f64, 0.0, 0.4] {
-            h = h.max(terrain.max_height_near(center[0] + (x + dx) as f32, center[1] + (y + dy) as f32));
+            h = h.max(
+                terrain.max_height_near(center[0] + (x + dx) as f32, center[1] + (y + dy) as f32),
+            );
         }
     }
     h as f64

@@ -48,12 +48,27 @@ impl EnvBatch {
                 let mut rng = ChaCha8Rng::seed_from_u64(seed);
                 rng.set_stream(i as u64);
                 let s0 = bank.sample(tile, &mut rng).clone();
-                let mut sim = RobotSim::new(&robot, &terrain.tiles()[tile].geometry, physics.clone(), s0.base_pose);
+                let mut sim = RobotSim::new(
+                    &robot,
+                    &terrain.tiles()[tile].geometry,
+                    physics.clone(),
+                    s0.base_pose,
+                );
                 sim.reset(&s0.base_pose, &s0.q, &vec![0.0; s0.q.len()]);
-                EnvSlot { sim, tile, rng, failures: 0 }
+                EnvSlot {
+                    sim,
+                    tile,
+                    rng,
+                    failures: 0,
+                }
             })
             .collect();
-        Self { robot, terrain, bank, envs }
+        Self {
+            robot,
+            terrain,
+            bank,
+            envs,
+        }
     }
 
     pub fn len(&self) -> usize {
@@ -75,7 +90,11 @@ impl EnvBatch {
     /// returned reports say which.
     pub fn step(&mut self, targets: &[f64], reports: &mut [StepReport]) {
         let nj = self.robot.num_joints();
-        assert_eq!(targets.len(), self.envs.len() * nj, "targets must be envs × joints");
+        assert_eq!(
+            targets.len(),
+            self.envs.len() * nj,
+            "targets must be envs × joints"
+        );
         assert_eq!(reports.len(), self.envs.len());
         let bank = &self.bank;
         self.envs

@@ -17,7 +17,9 @@ pub fn rot_to_glam(q: &UnitQuaternion<f64>) -> Rotation {
 }
 
 pub fn rot_from_glam(q: Rotation) -> UnitQuaternion<f64> {
-    UnitQuaternion::new_normalize(Quaternion::new(q.w as f64, q.x as f64, q.y as f64, q.z as f64))
+    UnitQuaternion::new_normalize(Quaternion::new(
+        q.w as f64, q.x as f64, q.y as f64, q.z as f64,
+    ))
 }
 
 pub fn pose_to_glam(p: &Isometry3<f64>) -> Pose {

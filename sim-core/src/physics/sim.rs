@@ -4,11 +4,13 @@ use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::convert::{pose_from_glam, pose_to_glam, rot_from_glam, vec_from_glam, vec_to_glam, x_onto};
+use super::convert::{
+    pose_from_glam, pose_to_glam, rot_from_glam, vec_from_glam, vec_to_glam, x_onto,
+};
 use super::ground::insert_ground;
-use crate::terrain::TileGeometry;
 use super::state::RobotState;
 use crate::robot::{JointKind, Robot, Shape};
+use crate::terrain::TileGeometry;
 
 /// Physics settings (Isaac Lab values where they carry over).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -112,7 +114,12 @@ const GROUND_GROUP: Group = Group::GROUP_2;
 impl RobotSim {
     /// Builds the world: ground colliders and the robot as a floating-base multibody standing at
     /// its default joint positions with the base at `base_pose`.
-    pub fn new(robot: &Robot, ground: &TileGeometry, config: PhysicsConfig, base_pose: Isometry3<f64>) -> Self {
+    pub fn new(
+        robot: &Robot,
+        ground: &TileGeometry,
+        config: PhysicsConfig,
+        base_pose: Isometry3<f64>,
+    ) -> Self {
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -config.gravity as f32);
         let ip = &mut world.integration_parameters;
@@ -133,7 +140,8 @@ impl RobotSim {
 
         let foot_links: Vec<&str> = robot.config.feet.iter().map(String::as_str).collect();
         let knee_links: Vec<&str> = robot.config.knees.iter().map(String::as_str).collect();
-        let robot_groups = InteractionGroups::new(ROBOT_GROUP, GROUND_GROUP, InteractionTestMode::And);
+        let robot_groups =
+            InteractionGroups::new(ROBOT_GROUP, GROUND_GROUP, InteractionTestMode::And);
 
         let mut bodies = Vec::with_capacity(model.bodies.len());
         for (bi, body) in model.bodies.iter().enumerate() {
@@ -149,7 +157,8 @@ impl RobotSim {
                 m.inertia[(1, 2)] as f32,
                 m.inertia[(2, 2)] as f32,
             ]);
-            let props = MassProperties::with_inertia_matrix(vec_to_glam(&m.com), m.mass as f32, inertia);
+            let props =
+                MassProperties::with_inertia_matrix(vec_to_glam(&m.com), m.mass as f32, inertia);
             let rb = RigidBodyBuilder::dynamic()
                 .pose(pose_to_glam(&(base_pose * poses[bi])))
                 .additional_mass_properties(props)
@@ -167,15 +176,26 @@ impl RobotSim {
                     Role::Other
                 };
                 let builder = match &c.shape {
-                    Shape::Box { half_extents: h } => ColliderBuilder::cuboid(h.x as f32, h.y as f32, h.z as f32),
+                    Shape::Box { half_extents: h } => {
+                        ColliderBuilder::cuboid(h.x as f32, h.y as f32, h.z as f32)
+                    }
                     // parry cylinders are y-aligned; URDF's are z-aligned: rotated below.
-                    Shape::Cylinder { radius, half_length } => ColliderBuilder::cylinder(*half_length as f32, *radius as f32),
-                    Shape::Capsule { radius, half_length } => ColliderBuilder::capsule_z(*half_length as f32, *radius as f32),
+                    Shape::Cylinder {
+                        radius,
+                        half_length,
+                    } => ColliderBuilder::cylinder(*half_length as f32, *radius as f32),
+                    Shape::Capsule {
+                        radius,
+                        half_length,
+                    } => ColliderBuilder::capsule_z(*half_length as f32, *radius as f32),
                     Shape::Sphere { radius } => ColliderBuilder::ball(*radius as f32),
                 };
                 let mut pose = c.pose;
                 if matches!(c.shape, Shape::Cylinder { .. }) {
-                    pose *= UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2);
+                    pose *= UnitQuaternion::from_axis_angle(
+                        &Vector3::x_axis(),
+                        std::f64::consts::FRAC_PI_2,
+                    );
                 }
                 let col = builder
                     .position(pose_to_glam(&pose))
@@ -200,8 +220,15 @@ impl RobotSim {
             };
             let mut b = GenericJointBuilder::new(locked)
                 .local_frame1(pose_to_glam(&frame1))
-                .local_frame2(pose_to_glam(&Isometry3::from_parts(Default::default(), frame2)));
-            let axis = if joint.kind == JointKind::Prismatic { JointAxis::LinX } else { JointAxis::AngX };
+                .local_frame2(pose_to_glam(&Isometry3::from_parts(
+                    Default::default(),
+                    frame2,
+                )));
+            let axis = if joint.kind == JointKind::Prismatic {
+                JointAxis::LinX
+            } else {
+                JointAxis::AngX
+            };
             // Limits wider than a full turn are no limits (ANYmal's ±3π HFE/KFE).
             if joint.is_limited() && joint.upper - joint.lower < 2.0 * std::f64::consts::PI {
                 b = b.limits(axis, [joint.lower as f32, joint.upper as f32]);
@@ -211,7 +238,13 @@ impl RobotSim {
                 .expect("a tree of joints always forms a multibody");
         }
 
-        let link_of = |h: RigidBodyHandle| world.multibody_joints.rigid_body_link(h).copied().expect("body is in the multibody");
+        let link_of = |h: RigidBodyHandle| {
+            world
+                .multibody_joints
+                .rigid_body_link(h)
+                .copied()
+                .expect("body is in the multibody")
+        };
         let multibody = link_of(bodies[0]).multibody;
         let mut slots = Vec::with_capacity(robot.joints.len());
         for aj in &robot.joints {
@@ -227,7 +260,10 @@ impl RobotSim {
             });
         }
         {
-            let mb = world.multibody_joints.get_multibody_mut(multibody).expect("multibody exists");
+            let mb = world
+                .multibody_joints
+                .get_multibody_mut(multibody)
+                .expect("multibody exists");
             for (slot, aj) in slots.iter_mut().zip(&robot.joints) {
                 slot.dof = mb.link(slot.link).expect("link exists").assembly_id();
                 mb.armature_mut()[slot.dof] = aj.motor.armature as f32;
@@ -285,7 +321,9 @@ impl RobotSim {
             self.read_contacts();
         }
         self.refresh_state();
-        StepReport { failed: !self.healthy() }
+        StepReport {
+            failed: !self.healthy(),
+        }
     }
 
     fn physics_step(&mut self) {
@@ -315,7 +353,11 @@ impl RobotSim {
     }
 
     fn read_joints(&mut self) {
-        let mb = self.world.multibody_joints.get_multibody(self.multibody).expect("multibody exists");
+        let mb = self
+            .world
+            .multibody_joints
+            .get_multibody(self.multibody)
+            .expect("multibody exists");
         let vel = mb.generalized_velocity();
         for (i, slot) in self.slots.iter().enumerate() {
             let link = mb.link(slot.link).expect("link exists");
@@ -389,7 +431,11 @@ impl RobotSim {
     }
 
     fn set_joint_state(&mut self, q: &[f64], qd: &[f64]) {
-        let mb = self.world.multibody_joints.get_multibody_mut(self.multibody).expect("multibody exists");
+        let mb = self
+            .world
+            .multibody_joints
+            .get_multibody_mut(self.multibody)
+            .expect("multibody exists");
         for (i, slot) in self.slots.iter().enumerate() {
             let link = mb.link_mut(slot.link).expect("link exists");
             let c = link.joint.coords();
@@ -414,7 +460,11 @@ impl RobotSim {
 
     /// Adds a velocity to the base (a push), in the world frame.
     pub fn push_base(&mut self, dv: Vector3<f64>) {
-        let mb = self.world.multibody_joints.get_multibody_mut(self.multibody).expect("multibody exists");
+        let mb = self
+            .world
+            .multibody_joints
+            .get_multibody_mut(self.multibody)
+            .expect("multibody exists");
         let mut vel = mb.generalized_velocity_mut();
         for k in 0..3 {
             vel[k] += dv[k] as f32;
@@ -423,7 +473,10 @@ impl RobotSim {
 
     /// Total mass of the robot as simulated [kg].
     pub fn total_mass(&self) -> f64 {
-        self.bodies.iter().map(|&h| self.world.bodies[h].mass() as f64).sum()
+        self.bodies
+            .iter()
+            .map(|&h| self.world.bodies[h].mass() as f64)
+            .sum()
     }
 
     /// World pose of a model body.

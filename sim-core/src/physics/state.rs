@@ -61,6 +61,11 @@ impl RobotState {
             && v(&self.base_lin_vel)
             && v(&self.base_ang_vel)
             && self.base_rot.coords.iter().all(|c| c.is_finite())
-            && self.q.iter().chain(&self.qd).chain(&self.tau).all(|c| c.is_finite())
+            && self
+                .q
+                .iter()
+                .chain(&self.qd)
+                .chain(&self.tau)
+                .all(|c| c.is_finite())
     }
 }

@@ -162,11 +162,17 @@ impl Robot {
         for g in &order {
             let start = joints.len();
             for name in &config.groups[g] {
-                let model_joint = model.joint_index(name).ok_or_else(|| ModelError::UnknownJoint {
-                    joint: name.clone(),
-                    context: format!("groups.{g}"),
-                })?;
-                if joints.iter().any(|a: &ActuatedJoint| a.model_joint == model_joint) {
+                let model_joint =
+                    model
+                        .joint_index(name)
+                        .ok_or_else(|| ModelError::UnknownJoint {
+                            joint: name.clone(),
+                            context: format!("groups.{g}"),
+                        })?;
+                if joints
+                    .iter()
+                    .any(|a: &ActuatedJoint| a.model_joint == model_joint)
+                {
                     return Err(ModelError::BadConfig(format!(
                         "joint `{name}` is in two groups"
                     )));

@@ -123,7 +123,10 @@ mod tests {
     fn non_physical_inertia_is_refused() {
         let mut p = point(1.0, [0.0; 3]);
         p.inertia = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, -1.0));
-        assert!(p.check_physical().unwrap_err().contains("positive definite"));
+        assert!(p
+            .check_physical()
+            .unwrap_err()
+            .contains("positive definite"));
         p.inertia = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, 5.0));
         assert!(p.check_physical().unwrap_err().contains("triangle"));
     }

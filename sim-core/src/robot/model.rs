@@ -119,10 +119,8 @@ pub fn joint_motion(joint: &Joint, q: f64) -> Isometry3<f64> {
             nalgebra::Translation3::identity(),
             nalgebra::UnitQuaternion::from_axis_angle(&joint.axis, q),
         ),
-        JointKind::Prismatic => Isometry3::translation(
-            joint.axis.x * q,
-            joint.axis.y * q,
-            joint.axis.z * q,
-        ),
+        JointKind::Prismatic => {
+            Isometry3::translation(joint.axis.x * q, joint.axis.y * q, joint.axis.z * q)
+        }
     }
 }

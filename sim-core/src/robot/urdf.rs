@@ -57,12 +57,16 @@ fn link_mass(link: &urdf_rs::Link) -> Result<MassProps> {
     let props = MassProps {
         mass: link.inertial.mass.value,
         com: Vector3::zeros(),
-        inertia: Matrix3::new(i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz),
+        inertia: Matrix3::new(
+            i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
+        ),
     };
-    props.check_physical().map_err(|reason| ModelError::BadInertia {
-        link: link.name.clone(),
-        reason,
-    })?;
+    props
+        .check_physical()
+        .map_err(|reason| ModelError::BadInertia {
+            link: link.name.clone(),
+            reason,
+        })?;
     Ok(props.transformed(&origin))
 }
 
@@ -102,7 +106,12 @@ fn shape(link: &str, index: usize, g: &urdf_rs::Geometry) -> Result<Option<Shape
             radius: positive("sphere radius", *radius)?,
         },
         urdf_rs::Geometry::Mesh { filename, .. } => {
-            tracing::warn!(link, index, filename, "mesh collision skipped: only primitives are simulated");
+            tracing::warn!(
+                link,
+                index,
+                filename,
+                "mesh collision skipped: only primitives are simulated"
+            );
             return Ok(None);
         }
     }))
@@ -166,12 +175,13 @@ fn tree(robot: &urdf_rs::Robot) -> Result<(usize, Vec<Vec<usize>>)> {
         if joint_names.insert(j.name.as_str(), ji).is_some() {
             return Err(ModelError::DuplicateJoint(j.name.clone()));
         }
-        let p = *link_index
-            .get(j.parent.link.as_str())
-            .ok_or_else(|| ModelError::MissingParent {
-                joint: j.name.clone(),
-                link: j.parent.link.clone(),
-            })?;
+        let p =
+            *link_index
+                .get(j.parent.link.as_str())
+                .ok_or_else(|| ModelError::MissingParent {
+                    joint: j.name.clone(),
+                    link: j.parent.link.clone(),
+                })?;
         let c = *link_index
             .get(j.child.link.as_str())
             .ok_or_else(|| ModelError::MissingChild {
@@ -257,9 +267,15 @@ fn build_model(robot: &urdf_rs::Robot) -> Result<RobotModel> {
         frames.insert(link.name.clone(), frame);
         let body = &mut bodies[frame.body];
         body.links.push(link.name.clone());
-        body.mass = body.mass.combine(&link_mass(link)?.transformed(&frame.pose));
+        body.mass = body
+            .mass
+            .combine(&link_mass(link)?.transformed(&frame.pose));
         for (ci, c) in link.collision.iter().enumerate() {
-            let origin = pose(&format!("link `{}` collision {ci}", link.name), "origin", &c.origin)?;
+            let origin = pose(
+                &format!("link `{}` collision {ci}", link.name),
+                "origin",
+                &c.origin,
+            )?;
             if let Some(shape) = shape(&link.name, ci, &c.geometry)? {
                 body.colliders.push(Collider {
                     link: link.name.clone(),
@@ -299,13 +315,18 @@ fn build_model(robot: &urdf_rs::Robot) -> Result<RobotModel> {
         if b.mass.mass <= 0.0 {
             return Err(ModelError::BadInertia {
                 link: b.name.clone(),
-                reason: format!("body (links {:?}) has no mass after merging fixed joints", b.links),
+                reason: format!(
+                    "body (links {:?}) has no mass after merging fixed joints",
+                    b.links
+                ),
             });
         }
-        b.mass.check_physical().map_err(|reason| ModelError::BadInertia {
-            link: b.name.clone(),
-            reason: format!("merged body: {reason}"),
-        })?;
+        b.mass
+            .check_physical()
+            .map_err(|reason| ModelError::BadInertia {
+                link: b.name.clone(),
+                reason: format!("merged body: {reason}"),
+            })?;
     }
 
     Ok(RobotModel {

@@ -76,13 +76,13 @@ pub struct SubTerrain {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct StairsParams {
-    /// Riser height at difficulty 0 and at difficulty 1 [m].
+    /// Riser height at difficulty 0 and at difficulty 1 (m).
     pub step_height_range: [f32; 2],
-    /// Tread depth of every ring [m].
+    /// Tread depth of every ring (m).
     pub step_width: f32,
-    /// Minimum side of the square centre platform [m].
+    /// Minimum side of the square centre platform (m).
     pub platform_width: f32,
-    /// Flat band at z = 0 around the stairs, on each side of the tile [m].
+    /// Flat band at z = 0 around the stairs, on each side of the tile (m).
     pub border_width: f32,
 }
 
@@ -101,11 +101,11 @@ impl Default for StairsParams {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct BoxesParams {
-    /// Side of each square column [m].
+    /// Side of each square column (m).
     pub grid_width: f32,
-    /// Maximum |column top| at difficulty 0 and 1 [m]; tops are uniform in ±this.
+    /// Maximum |column top| at difficulty 0 and 1 (m); tops are uniform in ±this.
     pub grid_height_range: [f32; 2],
-    /// Side of the square centre platform, whose top is at +grid height [m].
+    /// Side of the square centre platform, whose top is at +grid height (m).
     pub platform_width: f32,
 }
 
@@ -123,11 +123,11 @@ impl Default for BoxesParams {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RoughParams {
-    /// Lowest and highest vertex height [m] (absolute, not relative to anything).
+    /// Lowest and highest vertex height (m) (absolute, not relative to anything).
     pub noise_range: [f32; 2],
-    /// Spacing of the allowed height levels inside `noise_range` [m].
+    /// Spacing of the allowed height levels inside `noise_range` (m).
     pub noise_step: f32,
-    /// Vertices within this distance of the tile edge stay at z = 0 [m].
+    /// Vertices within this distance of the tile edge stay at z = 0 (m).
     pub border_width: f32,
 }
 
@@ -147,9 +147,9 @@ impl Default for RoughParams {
 pub struct SlopeParams {
     /// Rise over run at difficulty 0 and 1 (0.4 ≈ 21.8°).
     pub slope_range: [f32; 2],
-    /// Side of the flat square centre platform [m].
+    /// Side of the flat square centre platform (m).
     pub platform_width: f32,
-    /// Vertices within this distance of the tile edge stay at z = 0 [m].
+    /// Vertices within this distance of the tile edge stay at z = 0 (m).
     pub border_width: f32,
 }
 
@@ -167,7 +167,7 @@ impl Default for SlopeParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TerrainConfig {
-    /// Tile side along world x and y [m]; each must be a whole multiple of `horizontal_scale`.
+    /// Tile side along world x and y (m); each must be a whole multiple of `horizontal_scale`.
     pub tile_size: [f32; 2],
     /// Number of difficulty levels (rows, laid out along world x).
     pub num_rows: usize,
@@ -175,13 +175,13 @@ pub struct TerrainConfig {
     pub num_cols: usize,
     /// Kind mix; columns are allocated by cumulative proportion.
     pub sub_terrains: Vec<SubTerrain>,
-    /// Height-field vertex spacing [m].
+    /// Height-field vertex spacing (m).
     pub horizontal_scale: f32,
-    /// Height-field heights are rounded to multiples of this [m]; 0 disables rounding.
+    /// Height-field heights are rounded to multiples of this (m); 0 disables rounding.
     pub vertical_scale: f32,
-    /// Flat band at z = 0 around the whole tile grid [m].
+    /// Flat band at z = 0 around the whole tile grid (m).
     pub border_width: f32,
-    /// Side of the square patches of the coarse max-height map [m].
+    /// Side of the square patches of the coarse max-height map (m).
     pub coarse_patch_size: f32,
     /// Master seed; each tile uses its own ChaCha8 stream of it.
     pub seed: u64,
@@ -303,6 +303,23 @@ fn range(field: &str, r: [f32; 2], min: Option<f32>) -> Result<[f64; 2], Terrain
 }
 
 impl TerrainConfig {
+    /// A grid with one column per kind in `kinds` and `num_rows` levels, other settings
+    /// default: the small terrains of tests and benchmarks.
+    pub fn one_column_per_kind(kinds: &[TerrainKind], num_rows: usize) -> Self {
+        Self {
+            num_rows,
+            num_cols: kinds.len(),
+            sub_terrains: kinds
+                .iter()
+                .map(|&kind| SubTerrain {
+                    kind,
+                    proportion: 1.0,
+                })
+                .collect(),
+            ..Default::default()
+        }
+    }
+
     /// Parses a TOML document holding exactly a terrain config (missing fields take defaults)
     /// and validates it.
     pub fn from_toml_str(text: &str) -> Result<Self, TerrainError> {

@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 use super::config::{lerp, TerrainConfig, TerrainKind};
 use super::geometry::{BoxShape, TileGeometry};
 
-/// Depth of every box tile's base below its lowest top [m] (Isaac Lab's `terrain_height`).
+/// Depth of every box tile's base below its lowest top (m) (Isaac Lab's `terrain_height`).
 pub const BASE_DEPTH: f64 = 1.0;
 
 /// Slack for "does a whole number of steps / boxes fit", so that e.g. 3.0 / 0.6 counts as 5

@@ -30,7 +30,7 @@ use serde::{Deserialize, Serialize};
 /// never lowers a reported maximum.
 pub(crate) const EDGE_EPS: f64 = 1e-5;
 
-/// An axis-aligned box in tile-local coordinates [m].
+/// An axis-aligned box in tile-local coordinates (m).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct BoxShape {
     pub center: [f32; 3],
@@ -80,8 +80,9 @@ impl BoxShape {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum TileGeometry {
     /// Union of axis-aligned boxes (flat, stairs, boxes). Boxes may overlap; the surface is
-    /// the highest top over each point. All reach down to 1 m below the tile's lowest top,
-    /// so there are no gaps or exposed undersides.
+    /// the highest top over each point. All share one bottom, at least
+    /// [`super::BASE_DEPTH`] below the tile's lowest top, so there are no gaps or exposed
+    /// undersides.
     Boxes(Vec<BoxShape>),
     /// Height field (rough, slopes); see the module docs for the vertex layout.
     HeightField {

@@ -160,7 +160,7 @@ impl CoarseHeightMap {
         (self.nx, self.ny)
     }
 
-    /// Side of a patch [m].
+    /// Side of a patch (m).
     pub fn patch_size(&self) -> f32 {
         self.patch_size as f32
     }

@@ -88,7 +88,7 @@ impl GridLayout {
 /// Indices `k` in `0..n` of the closed cells `[origin + k·step, origin + (k+1)·step]` that
 /// meet the closed interval `[lo, hi]`, as an inclusive range, or `None` if none does.
 pub(crate) fn span(lo: f64, hi: f64, origin: f64, step: f64, n: usize) -> Option<(usize, usize)> {
-    if n == 0 || !(lo <= hi) {
+    if n == 0 || lo.is_nan() || hi.is_nan() || lo > hi {
         return None;
     }
     // Cell k meets [lo, hi] iff origin + k·step <= hi and origin + (k+1)·step >= lo.

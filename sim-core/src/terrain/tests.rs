@@ -458,7 +458,8 @@ fn height_field_layout_matches_parry() {
 
 #[test]
 fn validation_names_the_bad_field() {
-    let cases: Vec<(&str, Box<dyn Fn(&mut TerrainConfig)>)> = vec![
+    type Mutation = Box<dyn Fn(&mut TerrainConfig)>;
+    let cases: Vec<(&str, Mutation)> = vec![
         ("tile_size", Box::new(|c| c.tile_size = [-8.0, 8.0])),
         ("tile_size", Box::new(|c| c.tile_size = [8.05, 8.0])),
         ("num_rows", Box::new(|c| c.num_rows = 0)),

@@ -1,0 +1,171 @@
+//! Physics throughput: full ALMA robot (18 joints), each terrain kind, standing and with the arm
+//! moving, on 1 and 2 threads; and MuJoCo's ANYmal C (12 joints) measured in the same run as
+//! the peer. Prints one JSON object per line.
+//!
+//! `cargo bench -p sim-core --bench physics` (add `-- --quick` for a shorter run).
+
+use std::path::Path;
+use std::process::Command;
+use std::sync::Arc;
+use std::time::Instant;
+
+use sim_core::env::{BankConfig, EnvBatch, InitialStateBank};
+use sim_core::physics::{PhysicsConfig, StepReport};
+use sim_core::robot::Robot;
+use sim_core::terrain::{Terrain, TerrainConfig, TerrainKind};
+
+const KINDS: [TerrainKind; 6] = [
+    TerrainKind::Flat,
+    TerrainKind::RandomRough,
+    TerrainKind::Boxes,
+    TerrainKind::StairsUp,
+    TerrainKind::StairsDown,
+    TerrainKind::SlopeUp,
+];
+
+fn main() {
+    let quick = std::env::args().any(|a| a == "--quick");
+    let control_steps = if quick { 100 } else { 400 };
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let robot = Arc::new(Robot::load(&root.join("../assets/robots/alma/robot.toml")).unwrap());
+    let config = TerrainConfig::one_column_per_kind(&KINDS, 2);
+    let terrain = Arc::new(Terrain::generate(&config).unwrap());
+    let physics = PhysicsConfig::default();
+    let tiles: Vec<usize> = (0..terrain.num_cols())
+        .map(|c| terrain.tile_index(1, c))
+        .collect();
+    let bank = Arc::new(InitialStateBank::build(
+        &robot,
+        &terrain,
+        &tiles,
+        &physics,
+        &BankConfig {
+            drops_per_tile: 1,
+            spread: 0.0,
+            ..Default::default()
+        },
+    ));
+
+    let mut rapier_flat_1t = None;
+    let mut rapier_rough_1t = None;
+    for &tile in &tiles {
+        let kind = terrain.tiles()[tile].kind;
+        for arm_moving in [false, true] {
+            for threads in [1usize, 2] {
+                let envs = 2 * threads;
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                let us = pool.install(|| {
+                    let mut batch = EnvBatch::new(
+                        robot.clone(),
+                        terrain.clone(),
+                        bank.clone(),
+                        &vec![tile; envs],
+                        &physics,
+                        1,
+                    );
+                    run(&robot, &mut batch, control_steps, arm_moving)
+                });
+                let physics_steps = (control_steps * physics.decimation * envs) as f64;
+                let steps_per_s = physics_steps / (us * 1e-6);
+                let per_core = steps_per_s / threads as f64;
+                if threads == 1 && !arm_moving {
+                    match kind {
+                        TerrainKind::Flat => rapier_flat_1t = Some(1e6 / per_core),
+                        TerrainKind::RandomRough => rapier_rough_1t = Some(1e6 / per_core),
+                        _ => {}
+                    }
+                }
+                println!(
+                    "{{\"bench\":\"rapier_alma\",\"terrain\":\"{}\",\"arm\":\"{}\",\"threads\":{threads},\"envs\":{envs},\"physics_steps_per_s\":{steps_per_s:.0},\"per_core\":{per_core:.0},\"us_per_step_per_core\":{:.1}}}",
+                    kind.name(),
+                    if arm_moving { "moving" } else { "still" },
+                    1e6 / per_core
+                );
+            }
+        }
+    }
+
+    match mujoco_peer(root, quick) {
+        Ok(lines) => {
+            for line in lines.lines() {
+                println!("{line}");
+                for (case, ours) in [("plane", rapier_flat_1t), ("hfield", rapier_rough_1t)] {
+                    if line.contains(&format!("\"ground\":\"{case}\"")) {
+                        if let (Some(ours), Some(theirs)) = (ours, field(line, "us_per_step")) {
+                            println!(
+                                "{{\"bench\":\"ratio\",\"ground\":\"{case}\",\"rapier_alma_us\":{ours:.1},\"mujoco_anymal_c_us\":{theirs:.1},\"rapier_over_mujoco\":{:.2}}}",
+                                ours / theirs
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        Err(e) => println!("{{\"bench\":\"mujoco_anymal_c\",\"skipped\":{:?}}}", e),
+    }
+}
+
+/// Steps the batch; returns wall time in µs.
+fn run(robot: &Robot, batch: &mut EnvBatch, steps: usize, arm_moving: bool) -> f64 {
+    let nj = robot.num_joints();
+    let q0 = robot.default_positions();
+    let arm = robot.group("arm");
+    let mut targets: Vec<f64> = (0..batch.len() * nj).map(|k| q0[k % nj]).collect();
+    let mut reports = vec![StepReport::default(); batch.len()];
+    for _ in 0..20 {
+        batch.step(&targets, &mut reports);
+    }
+    let t = Instant::now();
+    for s in 0..steps {
+        if arm_moving {
+            let phase = s as f64 * 0.02 * std::f64::consts::TAU * 0.5;
+            for e in 0..batch.len() {
+                for j in arm.clone() {
+                    targets[e * nj + j] = q0[j] + 0.5 * (phase + j as f64).sin();
+                }
+            }
+        }
+        batch.step(&targets, &mut reports);
+    }
+    t.elapsed().as_secs_f64() * 1e6
+}
+
+fn field(line: &str, key: &str) -> Option<f64> {
+    let rest = &line[line.find(&format!("\"{key}\":"))? + key.len() + 3..];
+    rest.split([',', '}']).next()?.trim().parse().ok()
+}
+
+/// Runs the MuJoCo peer script with the project's venv (installing mujoco on first use).
+fn mujoco_peer(root: &Path, quick: bool) -> Result<String, String> {
+    let py = root.join("../.venv/bin/python");
+    if !py.exists() {
+        return Err("no .venv (run scripts/setup.sh)".into());
+    }
+    let has = Command::new(&py)
+        .args(["-c", "import mujoco"])
+        .status()
+        .map_err(|e| e.to_string())?;
+    if !has.success() {
+        let ok = Command::new(&py)
+            .args(["-m", "pip", "install", "--quiet", "mujoco"])
+            .status()
+            .map_err(|e| e.to_string())?;
+        if !ok.success() {
+            return Err("pip install mujoco failed".into());
+        }
+    }
+    let mut cmd = Command::new(&py);
+    cmd.arg(root.join("benches/mujoco_anymal_c.py"))
+        .arg(root.join("benches/mujoco"));
+    if quick {
+        cmd.arg("--quick");
+    }
+    let out = cmd.output().map_err(|e| e.to_string())?;
+    if !out.status.success() {
+        return Err(String::from_utf8_lossy(&out.stderr).into_owned());
+    }
+    Ok(String::from_utf8_lossy(&out.stdout).into_owned())
+}
