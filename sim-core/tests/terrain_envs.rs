@@ -199,3 +199,43 @@ fn batch_is_bitwise_deterministic_across_thread_counts() {
         "trajectories differ between 1 and 2 threads"
     );
 }
+
+#[test]
+fn physics_failure_is_detected_counted_and_recovered() {
+    let (robot, terrain) = (alma(), small_terrain());
+    let physics = PhysicsConfig::default();
+    let tiles = vec![0, 0];
+    let bank = Arc::new(InitialStateBank::build(
+        &robot,
+        &terrain,
+        &tiles[..1],
+        &physics,
+        &BankConfig {
+            drops_per_tile: 1,
+            spread: 0.0,
+            ..Default::default()
+        },
+    ));
+    let mut batch = EnvBatch::new(robot.clone(), terrain, bank, &tiles, &physics, 1);
+    let nj = robot.num_joints();
+    let mut targets: Vec<f64> = (0..2 * nj)
+        .map(|k| robot.default_positions()[k % nj])
+        .collect();
+    targets[nj + 3] = f64::NAN; // poison env 1 only
+    let mut reports = vec![StepReport::default(); 2];
+    batch.step(&targets, &mut reports);
+    assert!(!reports[0].failed && reports[1].failed, "{reports:?}");
+    assert_eq!((batch.envs[0].failures, batch.envs[1].failures), (0, 1));
+    assert!(
+        batch.envs[1].sim.state().is_finite(),
+        "the failed env must come back finite"
+    );
+    targets[nj + 3] = robot.default_positions()[3];
+    for _ in 0..50 {
+        batch.step(&targets, &mut reports);
+        assert!(
+            reports.iter().all(|r| !r.failed),
+            "the rebuilt env keeps running"
+        );
+    }
+}

@@ -96,7 +96,7 @@ impl EnvBatch {
             "targets must be envs × joints"
         );
         assert_eq!(reports.len(), self.envs.len());
-        let bank = &self.bank;
+        let (bank, robot, terrain) = (&self.bank, &self.robot, &self.terrain);
         self.envs
             .par_iter_mut()
             .zip(targets.par_chunks(nj))
@@ -106,7 +106,12 @@ impl EnvBatch {
                 *report = env.sim.step();
                 if report.failed {
                     env.failures += 1;
-                    tracing::debug!(tile = env.tile, "physics failure; env reset");
+                    tracing::debug!(tile = env.tile, "physics failure; env rebuilt");
+                    // A non-finite state can poison rapier's caches (contacts, warm starts),
+                    // so the world is rebuilt rather than teleported.
+                    let geometry = &terrain.tiles()[env.tile].geometry;
+                    env.sim =
+                        RobotSim::new(robot, geometry, env.sim.config.clone(), Default::default());
                     reset_slot(bank, env);
                 }
             });

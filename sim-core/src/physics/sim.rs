@@ -312,6 +312,9 @@ impl RobotSim {
 
     /// Advances one control step (`decimation` physics steps), refreshing the sensed state.
     pub fn step(&mut self) -> StepReport {
+        if !self.targets.iter().all(|t| t.is_finite()) {
+            return StepReport { failed: true };
+        }
         self.state.knee_contact = false;
         self.state.base_contact = false;
         self.state.other_contact = false;

@@ -52,9 +52,11 @@ impl DcMotor {
     pub fn torque(&self, q_target: f64, q: f64, qd: f64) -> f64 {
         let tau = self.kp * (q_target - q) - self.kd * qd;
         let ratio = qd / self.velocity_limit;
-        let max = (self.saturation_effort * (1.0 - ratio)).clamp(0.0, self.effort_limit);
-        let min = (self.saturation_effort * (-1.0 - ratio)).clamp(-self.effort_limit, 0.0);
-        tau.clamp(min, max)
+        // max/min rather than clamp: clamp panics on NaN, and a NaN velocity must surface as a
+        // physics failure downstream, not abort the process.
+        let max = (self.saturation_effort * (1.0 - ratio)).max(0.0).min(self.effort_limit);
+        let min = (self.saturation_effort * (-1.0 - ratio)).min(0.0).max(-self.effort_limit);
+        tau.max(min).min(max)
     }
 }
 
