@@ -4,4 +4,5 @@
 pub mod env;
 pub mod physics;
 pub mod robot;
+pub mod task;
 pub mod terrain;

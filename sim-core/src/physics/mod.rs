@@ -3,11 +3,13 @@
 //!
 //! [`Robot`]: crate::robot::Robot
 
-mod convert;
+pub mod convert;
 mod ground;
+mod shape;
 mod sim;
 mod state;
 
 pub use ground::flat_tile;
+pub use shape::parry_shape;
 pub use sim::{PhysicsConfig, RobotSim, StepReport};
 pub use state::RobotState;

@@ -1,6 +1,6 @@
 //! One robot in one rapier world.
 
-use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Vector3};
 use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -8,8 +8,9 @@ use super::convert::{
     pose_from_glam, pose_to_glam, rot_from_glam, vec_from_glam, vec_to_glam, x_onto,
 };
 use super::ground::insert_ground;
+use super::shape::parry_shape;
 use super::state::RobotState;
-use crate::robot::{JointKind, Robot, Shape};
+use crate::robot::{JointKind, Robot};
 use crate::terrain::TileGeometry;
 
 /// Physics settings (Isaac Lab values where they carry over).
@@ -105,6 +106,10 @@ pub struct RobotSim {
     targets: Vec<f64>,
     /// The default stance: the targets a reset starts from (a zero action).
     default_targets: Vec<f64>,
+    /// A force held on one body (world frame) during the coming control step, then cleared.
+    external_force: Option<(usize, Vector3<f64>)>,
+    /// Nominal mass properties per body, so added mass is always relative to the model.
+    nominal_mass: Vec<MassProperties>,
     state: RobotState,
 }
 
@@ -144,6 +149,7 @@ impl RobotSim {
             InteractionGroups::new(ROBOT_GROUP, GROUND_GROUP, InteractionTestMode::And);
 
         let mut bodies = Vec::with_capacity(model.bodies.len());
+        let mut nominal_mass = Vec::with_capacity(model.bodies.len());
         for (bi, body) in model.bodies.iter().enumerate() {
             let m = &body.mass;
             let inertia = rapier3d::math::Matrix::from_cols_array(&[
@@ -159,6 +165,7 @@ impl RobotSim {
             ]);
             let props =
                 MassProperties::with_inertia_matrix(vec_to_glam(&m.com), m.mass as f32, inertia);
+            nominal_mass.push(props);
             let rb = RigidBodyBuilder::dynamic()
                 .pose(pose_to_glam(&(base_pose * poses[bi])))
                 .additional_mass_properties(props)
@@ -175,29 +182,8 @@ impl RobotSim {
                 } else {
                     Role::Other
                 };
-                let builder = match &c.shape {
-                    Shape::Box { half_extents: h } => {
-                        ColliderBuilder::cuboid(h.x as f32, h.y as f32, h.z as f32)
-                    }
-                    // parry cylinders are y-aligned; URDF's are z-aligned: rotated below.
-                    Shape::Cylinder {
-                        radius,
-                        half_length,
-                    } => ColliderBuilder::cylinder(*half_length as f32, *radius as f32),
-                    Shape::Capsule {
-                        radius,
-                        half_length,
-                    } => ColliderBuilder::capsule_z(*half_length as f32, *radius as f32),
-                    Shape::Sphere { radius } => ColliderBuilder::ball(*radius as f32),
-                };
-                let mut pose = c.pose;
-                if matches!(c.shape, Shape::Cylinder { .. }) {
-                    pose *= UnitQuaternion::from_axis_angle(
-                        &Vector3::x_axis(),
-                        std::f64::consts::FRAC_PI_2,
-                    );
-                }
-                let col = builder
+                let (shape, pose) = parry_shape(&c.shape, &c.pose);
+                let col = ColliderBuilder::new(shape)
                     .position(pose_to_glam(&pose))
                     .density(0.0)
                     .friction(config.robot_friction as f32)
@@ -286,6 +272,8 @@ impl RobotSim {
             motors: robot.joints.iter().map(|j| j.motor.clone()).collect(),
             targets: robot.default_positions(),
             default_targets: robot.default_positions(),
+            external_force: None,
+            nominal_mass,
             state: RobotState::new(n, robot.feet.len()),
         };
         sim.set_joint_state(&robot.default_positions(), &vec![0.0; n]);
@@ -334,6 +322,9 @@ impl RobotSim {
             let rb = &mut self.world.bodies[h];
             rb.reset_forces(false);
             rb.reset_torques(false);
+        }
+        if let Some((body, f)) = self.external_force {
+            self.world.bodies[self.bodies[body]].add_force(vec_to_glam(&f), false);
         }
         for (i, slot) in self.slots.iter().enumerate() {
             let tau = self.motors[i].torque(self.targets[i], self.state.q[i], self.state.qd[i]);
@@ -459,6 +450,39 @@ impl RobotSim {
         }
         self.state.q.copy_from_slice(q);
         self.state.qd.copy_from_slice(qd);
+    }
+
+    /// Replaces the ground with another tile's (curriculum moves); the robot is untouched.
+    pub fn set_ground(&mut self, tile: &TileGeometry) {
+        for h in self.ground.drain(..) {
+            self.world.remove_collider(h);
+        }
+        self.ground = insert_ground(
+            &mut self.world,
+            tile,
+            InteractionGroups::new(GROUND_GROUP, ROBOT_GROUP, InteractionTestMode::And),
+            self.config.ground_friction as f32,
+            GROUND_DATA,
+        );
+    }
+
+    /// Holds `force` (world frame, N) on model body `body` for the next control step.
+    pub fn apply_force_next_step(&mut self, body: usize, force: Vector3<f64>) {
+        self.external_force = Some((body, force));
+    }
+
+    /// Sets the mass added to model body `body` (e.g. a payload at the end effector); its
+    /// inertia scales by the mass ratio and its centre of mass stays put. 0 restores the model.
+    pub fn set_added_mass(&mut self, body: usize, added: f64) {
+        let p = self.nominal_mass[body];
+        let scale = ((p.mass() as f64 + added) / p.mass() as f64) as f32;
+        let scaled = MassProperties::with_principal_inertia_frame(
+            p.local_com,
+            p.mass() * scale,
+            p.principal_inertia() * scale,
+            p.principal_inertia_local_frame,
+        );
+        self.world.bodies[self.bodies[body]].set_additional_mass_properties(scaled, true);
     }
 
     /// Adds a velocity to the base (a push), in the world frame.

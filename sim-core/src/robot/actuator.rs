@@ -54,8 +54,12 @@ impl DcMotor {
         let ratio = qd / self.velocity_limit;
         // max/min rather than clamp: clamp panics on NaN, and a NaN velocity must surface as a
         // physics failure downstream, not abort the process.
-        let max = (self.saturation_effort * (1.0 - ratio)).max(0.0).min(self.effort_limit);
-        let min = (self.saturation_effort * (-1.0 - ratio)).min(0.0).max(-self.effort_limit);
+        let max = (self.saturation_effort * (1.0 - ratio))
+            .max(0.0)
+            .min(self.effort_limit);
+        let min = (self.saturation_effort * (-1.0 - ratio))
+            .min(0.0)
+            .max(-self.effort_limit);
         tau.max(min).min(max)
     }
 }

@@ -1,0 +1,321 @@
+//! The pose-tracking task, declared as data: every number is a config value whose default is
+//! the paper's (Portela et al., ICRA 2025) or, where the paper is silent, Isaac Lab's.
+
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TaskConfig {
+    /// Episode length [s] (3 commands).
+    pub episode_length: f64,
+    /// A new command every this many seconds.
+    pub command_period: f64,
+    /// The tracking reward and the reported errors cover the last `tracking_window` seconds of
+    /// each command (T_r).
+    pub tracking_window: f64,
+    /// Side of the keypoint cube [m].
+    pub cube_side: f64,
+    /// Joint targets = action_scale · a + q_default.
+    pub action_scale: f64,
+    /// Actions are clipped to ±action_clip before scaling (legged_gym's 100).
+    pub action_clip: f64,
+    pub commands: CommandConfig,
+    pub observations: ObservationConfig,
+    pub rewards: RewardConfig,
+    pub randomization: RandomizationConfig,
+    pub curriculum: CurriculumConfig,
+}
+
+impl Default for TaskConfig {
+    fn default() -> Self {
+        Self {
+            episode_length: 12.0,
+            command_period: 4.0,
+            tracking_window: 2.0,
+            cube_side: 0.3,
+            action_scale: 0.5,
+            action_clip: 100.0,
+            commands: CommandConfig::default(),
+            observations: ObservationConfig::default(),
+            rewards: RewardConfig::default(),
+            randomization: RandomizationConfig::default(),
+            curriculum: CurriculumConfig::default(),
+        }
+    }
+}
+
+/// What the command asks for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CommandMode {
+    /// Full pose as 3 keypoints (the paper).
+    Pose,
+    /// Position only: the three keypoints collapse onto the end-effector point (ablation).
+    PositionOnly,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CommandConfig {
+    pub mode: CommandMode,
+    /// Pre-sampled fixed-base workspace poses kept.
+    pub workspace_samples: usize,
+    /// Concentric cylinders about the base z axis that the samples are balanced over.
+    pub workspace_bins: usize,
+    /// Arm configurations tried at most while filling the bins.
+    pub workspace_max_tries: usize,
+    /// Random body transform T∆ applied to each sampled pose.
+    pub body_x: [f64; 2],
+    pub body_y: [f64; 2],
+    pub body_z: [f64; 2],
+    /// Roll, pitch and yaw range [rad] (±π/6).
+    pub body_rpy: [f64; 2],
+    /// A command below the coarse terrain height + this is resampled [m].
+    pub terrain_clearance: f64,
+    pub max_resamples: usize,
+    /// Seed of the workspace sweep (part of the cache key).
+    pub workspace_seed: u64,
+}
+
+impl Default for CommandConfig {
+    fn default() -> Self {
+        let s = std::f64::consts::FRAC_PI_6;
+        Self {
+            mode: CommandMode::Pose,
+            workspace_samples: 10_000,
+            workspace_bins: 5,
+            workspace_max_tries: 2_000_000,
+            body_x: [-0.2, 0.2],
+            body_y: [-0.2, 0.2],
+            body_z: [-0.3, 0.1],
+            body_rpy: [-s, s],
+            terrain_clearance: 0.08,
+            max_resamples: 50,
+            workspace_seed: 0,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ObservationConfig {
+    /// Joint velocities are not in the paper's observation; on = the ablation.
+    pub joint_velocities: bool,
+    /// Uniform noise on the policy observation (off in evaluation).
+    pub noise: bool,
+    /// Half-widths of the uniform noise per group (Isaac Lab's locomotion levels).
+    pub noise_lin_vel: f64,
+    pub noise_ang_vel: f64,
+    pub noise_gravity: f64,
+    pub noise_joint_pos: f64,
+    pub noise_joint_vel: f64,
+    /// Asymmetric critic: add added mass, foot contact forces and terrain level to the critic's
+    /// (noise-free) observation.
+    pub privileged_critic: bool,
+}
+
+impl Default for ObservationConfig {
+    fn default() -> Self {
+        Self {
+            joint_velocities: false,
+            noise: true,
+            noise_lin_vel: 0.1,
+            noise_ang_vel: 0.2,
+            noise_gravity: 0.05,
+            noise_joint_pos: 0.01,
+            noise_joint_vel: 1.5,
+            privileged_critic: false,
+        }
+    }
+}
+
+/// How the tracking term measures the error.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrackingKernel {
+    /// Σ over keypoints of exp(−‖Δk‖/σ) (the paper).
+    Keypoints,
+    /// exp(−(Δpos + Δrot)/σ) with separate position [m] and orientation [rad] errors (the
+    /// paper's comparison variant, σ = 0.15).
+    PositionOrientation,
+}
+
+/// One reward term: its weight and its kernel width where it has one.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Term {
+    pub weight: f64,
+    #[serde(default)]
+    pub sigma: f64,
+}
+
+impl Term {
+    const fn new(weight: f64, sigma: f64) -> Self {
+        Self { weight, sigma }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RewardConfig {
+    pub tracking_kernel: TrackingKernel,
+    pub tracking: Term,
+    pub progress: Term,
+    /// Feet contact force: Σ max(F − threshold, 0) when all feet touch; `sigma` unused.
+    pub feet_contact_force: Term,
+    pub feet_contact_threshold: f64,
+    pub initial_leg_joints: Term,
+    pub joint_torque: Term,
+    pub joint_acceleration: Term,
+    pub action_rate: Term,
+    pub joint_target_limits: Term,
+    /// Multiply every term by the policy step (Isaac Lab / legged_gym convention), so weights
+    /// are per second and returns do not depend on the control rate.
+    pub scale_by_dt: bool,
+}
+
+impl Default for RewardConfig {
+    fn default() -> Self {
+        Self {
+            tracking_kernel: TrackingKernel::Keypoints,
+            tracking: Term::new(13.0, 0.05),
+            progress: Term::new(80.0, 0.0),
+            feet_contact_force: Term::new(0.015, 0.0),
+            feet_contact_threshold: 1.0,
+            initial_leg_joints: Term::new(0.4, 0.05),
+            joint_torque: Term::new(-3e-5, 0.0),
+            joint_acceleration: Term::new(-3e-6, 0.0),
+            action_rate: Term::new(-5e-2, 0.0),
+            joint_target_limits: Term::new(-1.3, 0.0),
+            scale_by_dt: true,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RandomizationConfig {
+    /// Added end-effector mass U(range) [kg], inertia scaled by the mass ratio.
+    pub ee_mass: bool,
+    pub ee_mass_range: [f64; 2],
+    /// Force impulses on the end effector, each axis U(±ee_force) [N], held one control step,
+    /// every U(ee_force_interval) seconds.
+    pub ee_force: bool,
+    pub ee_force_max: f64,
+    pub ee_force_interval: [f64; 2],
+    /// Base pushes: velocity change U(±push_velocity) [m/s] in x and y every
+    /// U(push_interval) seconds.
+    pub base_push: bool,
+    pub push_velocity: f64,
+    pub push_interval: [f64; 2],
+}
+
+impl Default for RandomizationConfig {
+    fn default() -> Self {
+        Self {
+            ee_mass: true,
+            ee_mass_range: [0.0, 2.0],
+            ee_force: true,
+            ee_force_max: 10.0,
+            ee_force_interval: [3.0, 4.0],
+            base_push: true,
+            push_velocity: 0.5,
+            push_interval: [10.0, 15.0],
+        }
+    }
+}
+
+impl RandomizationConfig {
+    /// Everything off (evaluation).
+    pub fn none() -> Self {
+        Self {
+            ee_mass: false,
+            ee_force: false,
+            base_push: false,
+            ..Default::default()
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CurriculumConfig {
+    pub enabled: bool,
+    /// New robots start uniformly in 0..=max_init_level.
+    pub max_init_level: usize,
+    /// Promote when the episode's mean errors are below both [m, deg].
+    pub promote_position: f64,
+    pub promote_orientation_deg: f64,
+    /// Demote when above both [m, deg].
+    pub demote_position: f64,
+    pub demote_orientation_deg: f64,
+}
+
+impl Default for CurriculumConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            max_init_level: 5,
+            promote_position: 0.2,
+            promote_orientation_deg: 20.0,
+            demote_position: 0.8,
+            demote_orientation_deg: 120.0,
+        }
+    }
+}
+
+impl TaskConfig {
+    /// Checks the values a typo could make meaningless; the error names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        let positive = [
+            ("episode_length", self.episode_length),
+            ("command_period", self.command_period),
+            ("tracking_window", self.tracking_window),
+            ("cube_side", self.cube_side),
+            ("action_scale", self.action_scale),
+            ("action_clip", self.action_clip),
+        ];
+        for (name, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("task.{name} must be finite and > 0, got {v}"));
+            }
+        }
+        if self.tracking_window > self.command_period {
+            return Err("task.tracking_window must not exceed task.command_period".into());
+        }
+        let c = &self.commands;
+        for (name, r) in [
+            ("commands.body_x", c.body_x),
+            ("commands.body_y", c.body_y),
+            ("commands.body_z", c.body_z),
+            ("commands.body_rpy", c.body_rpy),
+            (
+                "randomization.ee_mass_range",
+                self.randomization.ee_mass_range,
+            ),
+            (
+                "randomization.ee_force_interval",
+                self.randomization.ee_force_interval,
+            ),
+            (
+                "randomization.push_interval",
+                self.randomization.push_interval,
+            ),
+        ] {
+            if !(r[0].is_finite() && r[1].is_finite() && r[0] <= r[1]) {
+                return Err(format!(
+                    "task.{name} must be a finite [low, high] with low <= high"
+                ));
+            }
+        }
+        if c.workspace_bins == 0 || c.workspace_samples < c.workspace_bins {
+            return Err("task.commands.workspace_samples must be >= workspace_bins >= 1".into());
+        }
+        if self.rewards.tracking.sigma <= 0.0 || self.rewards.initial_leg_joints.sigma <= 0.0 {
+            return Err(
+                "task.rewards: tracking.sigma and initial_leg_joints.sigma must be > 0".into(),
+            );
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,152 @@
+//! Observation layout (named groups, in order) and how a group's values are built from the
+//! robot state. The layout travels in the exported policy's manifest, so deployment builds the
+//! same vector index by index.
+
+use nalgebra::{Point3, UnitQuaternion};
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use super::config::ObservationConfig;
+use crate::physics::RobotState;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ObsGroup {
+    /// Gravity direction in the base frame.
+    ProjectedGravity,
+    /// Base linear velocity in the base frame [m/s].
+    BaseLinVel,
+    /// Base angular velocity in the base frame [rad/s].
+    BaseAngVel,
+    /// Joint positions minus the default stance, policy joint order [rad].
+    JointPos,
+    /// Joint velocities [rad/s] (off by default, as in the paper).
+    JointVel,
+    /// The previous policy action (before scaling).
+    PrevActions,
+    /// Measured minus target keypoints, base frame, keypoint-major (k0 xyz, k1 xyz, k2 xyz) [m].
+    KeypointError,
+    /// Privileged (critic only): added end-effector mass [kg].
+    AddedMass,
+    /// Privileged (critic only): normal force per foot [N / 100].
+    FootForces,
+    /// Privileged (critic only): terrain level / number of levels.
+    TerrainLevel,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ObsLayout {
+    pub groups: Vec<(ObsGroup, usize)>,
+}
+
+impl ObsLayout {
+    pub fn policy(config: &ObservationConfig, num_joints: usize) -> Self {
+        let mut groups = vec![
+            (ObsGroup::ProjectedGravity, 3),
+            (ObsGroup::BaseLinVel, 3),
+            (ObsGroup::BaseAngVel, 3),
+            (ObsGroup::JointPos, num_joints),
+        ];
+        if config.joint_velocities {
+            groups.push((ObsGroup::JointVel, num_joints));
+        }
+        groups.push((ObsGroup::PrevActions, num_joints));
+        groups.push((ObsGroup::KeypointError, 9));
+        Self { groups }
+    }
+
+    pub fn critic(config: &ObservationConfig, num_joints: usize, num_feet: usize) -> Self {
+        let mut layout = Self::policy(config, num_joints);
+        if config.privileged_critic {
+            layout.groups.push((ObsGroup::AddedMass, 1));
+            layout.groups.push((ObsGroup::FootForces, num_feet));
+            layout.groups.push((ObsGroup::TerrainLevel, 1));
+        }
+        layout
+    }
+
+    pub fn dim(&self) -> usize {
+        self.groups.iter().map(|g| g.1).sum()
+    }
+
+    /// Offset of a group in the vector, if present.
+    pub fn offset(&self, group: ObsGroup) -> Option<usize> {
+        let mut at = 0;
+        for &(g, n) in &self.groups {
+            if g == group {
+                return Some(at);
+            }
+            at += n;
+        }
+        None
+    }
+}
+
+/// What an observation is built from besides the robot state.
+pub struct ObsInputs<'a> {
+    pub state: &'a RobotState,
+    pub default_q: &'a [f64],
+    pub prev_action: &'a [f64],
+    pub ee_keypoints: &'a [Point3<f64>; 3],
+    pub target_keypoints: &'a [Point3<f64>; 3],
+    pub added_mass: f64,
+    pub terrain_level: f64,
+}
+
+/// Writes the observation into `out` (length `layout.dim()`); adds uniform noise when `noise`
+/// is given. Non-finite values are written as 0 and reported through the return value.
+pub fn build<R: Rng>(
+    layout: &ObsLayout,
+    inp: &ObsInputs,
+    noise: Option<(&ObservationConfig, &mut R)>,
+    out: &mut [f32],
+) -> bool {
+    let base_inv: UnitQuaternion<f64> = inp.state.base_rot.inverse();
+    let s = inp.state;
+    let mut at = 0;
+    let mut finite = true;
+    let mut noise = noise;
+    for &(group, n) in &layout.groups {
+        let dst = &mut out[at..at + n];
+        let amp = |c: &ObservationConfig| match group {
+            ObsGroup::ProjectedGravity => c.noise_gravity,
+            ObsGroup::BaseLinVel => c.noise_lin_vel,
+            ObsGroup::BaseAngVel => c.noise_ang_vel,
+            ObsGroup::JointPos => c.noise_joint_pos,
+            ObsGroup::JointVel => c.noise_joint_vel,
+            _ => 0.0,
+        };
+        let mut put = |i: usize, v: f64| dst[i] = v as f32;
+        match group {
+            ObsGroup::ProjectedGravity => (0..3).for_each(|i| put(i, s.projected_gravity[i])),
+            ObsGroup::BaseLinVel => (0..3).for_each(|i| put(i, s.base_lin_vel[i])),
+            ObsGroup::BaseAngVel => (0..3).for_each(|i| put(i, s.base_ang_vel[i])),
+            ObsGroup::JointPos => (0..n).for_each(|i| put(i, s.q[i] - inp.default_q[i])),
+            ObsGroup::JointVel => (0..n).for_each(|i| put(i, s.qd[i])),
+            ObsGroup::PrevActions => (0..n).for_each(|i| put(i, inp.prev_action[i])),
+            ObsGroup::KeypointError => {
+                for k in 0..3 {
+                    let d = base_inv * (inp.ee_keypoints[k] - inp.target_keypoints[k]);
+                    (0..3).for_each(|i| put(3 * k + i, d[i]));
+                }
+            }
+            ObsGroup::AddedMass => put(0, inp.added_mass),
+            ObsGroup::FootForces => (0..n).for_each(|i| put(i, s.foot_force[i] / 100.0)),
+            ObsGroup::TerrainLevel => put(0, inp.terrain_level),
+        }
+        if let Some((c, rng)) = noise.as_mut() {
+            let a = amp(c) as f32;
+            if a > 0.0 {
+                dst.iter_mut().for_each(|v| *v += rng.random_range(-a..=a));
+            }
+        }
+        for v in dst.iter_mut() {
+            if !v.is_finite() {
+                *v = 0.0;
+                finite = false;
+            }
+        }
+        at += n;
+    }
+    finite
+}

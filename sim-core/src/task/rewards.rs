@@ -1,0 +1,225 @@
+//! Reward terms as pure functions of what the env measured, so each can be checked on a
+//! hand-built state. The env weighs them with `RewardConfig` and logs each separately.
+
+use super::config::{RewardConfig, TrackingKernel};
+
+/// The terms in logging order.
+pub const TERM_NAMES: [&str; 8] = [
+    "tracking",
+    "progress",
+    "feet_contact_force",
+    "initial_leg_joints",
+    "joint_torque",
+    "joint_acceleration",
+    "action_rate",
+    "joint_target_limits",
+];
+pub const NUM_TERMS: usize = TERM_NAMES.len();
+
+/// Tracking kernel on keypoint distances: (1/T_r) Σ_k exp(−d_k/σ). Decreases with the error.
+pub fn tracking_keypoints(distances: &[f64; 3], sigma: f64, window: f64) -> f64 {
+    distances.iter().map(|d| (-d / sigma).exp()).sum::<f64>() / window
+}
+
+/// The comparison variant: (1/T_r) exp(−(Δpos + Δrot)/σ).
+pub fn tracking_pose(pos_err: f64, rot_err: f64, sigma: f64, window: f64) -> f64 {
+    (-(pos_err + rot_err) / sigma).exp() / window
+}
+
+/// Progress: (1/3) Σ_k (best_k − d_k) over keypoints that improve on their best distance so
+/// far in this command, then the bests update. Never negative.
+pub fn progress(distances: &[f64; 3], best: &mut [f64; 3]) -> f64 {
+    let mut r = 0.0;
+    for k in 0..3 {
+        if !best[k].is_finite() {
+            // No best yet (a fresh command): this distance is the first, not an improvement.
+            best[k] = distances[k];
+        } else if distances[k] < best[k] {
+            r += best[k] - distances[k];
+            best[k] = distances[k];
+        }
+    }
+    r / 3.0
+}
+
+/// Σ_i max(F_i − threshold, 0), only when every foot is in contact (F_i > threshold).
+pub fn feet_contact_force(forces: &[f64], threshold: f64) -> f64 {
+    if forces.iter().all(|&f| f > threshold) {
+        forces.iter().map(|f| (f - threshold).max(0.0)).sum()
+    } else {
+        0.0
+    }
+}
+
+/// Σ over leg joints of exp(−|q_init − q|/σ).
+pub fn initial_leg_joints(q: &[f64], q_init: &[f64], sigma: f64) -> f64 {
+    q.iter()
+        .zip(q_init)
+        .map(|(a, b)| (-(a - b).abs() / sigma).exp())
+        .sum()
+}
+
+pub fn sum_sq(v: impl Iterator<Item = f64>) -> f64 {
+    v.map(|x| x * x).sum()
+}
+
+/// L1 distance of joint targets beyond their limits.
+pub fn target_limit_violation(targets: &[f64], limits: &[(f64, f64)]) -> f64 {
+    targets
+        .iter()
+        .zip(limits)
+        .map(|(t, (lo, hi))| (t - hi).max(0.0) + (lo - t).max(0.0))
+        .sum()
+}
+
+/// Everything one control step of one env measured, in the units the terms take.
+pub struct StepMeasures<'a> {
+    pub tracking_active: bool,
+    pub distances: [f64; 3],
+    pub pos_err: f64,
+    pub rot_err: f64,
+    pub foot_forces: &'a [f64],
+    pub leg_q: &'a [f64],
+    pub leg_q_init: &'a [f64],
+    pub tau: &'a [f64],
+    pub qd: &'a [f64],
+    pub qd_prev: &'a [f64],
+    pub action: &'a [f64],
+    pub action_prev: &'a [f64],
+    pub targets: &'a [f64],
+    pub limits: &'a [(f64, f64)],
+}
+
+/// Weighted terms (already multiplied by dt when `scale_by_dt`) into `out`; returns the total.
+pub fn compute(
+    c: &RewardConfig,
+    m: &StepMeasures,
+    best: &mut [f64; 3],
+    window: f64,
+    dt: f64,
+    out: &mut [f64; NUM_TERMS],
+) -> f64 {
+    let tracking = if m.tracking_active {
+        match c.tracking_kernel {
+            TrackingKernel::Keypoints => tracking_keypoints(&m.distances, c.tracking.sigma, window),
+            TrackingKernel::PositionOrientation => {
+                tracking_pose(m.pos_err, m.rot_err, c.tracking.sigma, window)
+            }
+        }
+    } else {
+        0.0
+    };
+    let acc = m.qd.iter().zip(m.qd_prev).map(|(a, b)| (a - b) / dt);
+    let raw = [
+        tracking,
+        progress(&m.distances, best),
+        feet_contact_force(m.foot_forces, c.feet_contact_threshold),
+        initial_leg_joints(m.leg_q, m.leg_q_init, c.initial_leg_joints.sigma),
+        sum_sq(m.tau.iter().copied()),
+        sum_sq(acc),
+        sum_sq(m.action.iter().zip(m.action_prev).map(|(a, b)| a - b)),
+        target_limit_violation(m.targets, m.limits),
+    ];
+    let weights = [
+        c.tracking.weight,
+        c.progress.weight,
+        c.feet_contact_force.weight,
+        c.initial_leg_joints.weight,
+        c.joint_torque.weight,
+        c.joint_acceleration.weight,
+        c.action_rate.weight,
+        c.joint_target_limits.weight,
+    ];
+    let scale = if c.scale_by_dt { dt } else { 1.0 };
+    let mut total = 0.0;
+    for k in 0..NUM_TERMS {
+        out[k] = raw[k] * weights[k] * scale;
+        total += out[k];
+    }
+    total
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tracking_kernel_decreases_with_error_and_peaks_at_three_over_window() {
+        let perfect = tracking_keypoints(&[0.0; 3], 0.05, 2.0);
+        assert!((perfect - 1.5).abs() < 1e-12);
+        let off = tracking_keypoints(&[0.05; 3], 0.05, 2.0);
+        assert!((off - 1.5 * (-1f64).exp()).abs() < 1e-12);
+        assert!(tracking_keypoints(&[0.1; 3], 0.05, 2.0) < off);
+        assert!(tracking_pose(0.1, 0.1, 0.15, 2.0) < tracking_pose(0.0, 0.0, 0.15, 2.0));
+    }
+
+    #[test]
+    fn progress_pays_only_improvement_on_the_best_so_far() {
+        let mut best = [1.0, 1.0, 1.0];
+        assert!((progress(&[0.7, 0.8, 1.0], &mut best) - (0.3 + 0.2) / 3.0).abs() < 1e-12);
+        assert_eq!(best, [0.7, 0.8, 1.0]);
+        // Moving away pays nothing and keeps the bests.
+        assert_eq!(progress(&[0.9, 0.9, 1.1], &mut best), 0.0);
+        assert_eq!(best, [0.7, 0.8, 1.0]);
+        assert!(progress(&[0.6, 0.9, 0.9], &mut best) > 0.0);
+    }
+
+    #[test]
+    fn feet_force_needs_all_feet() {
+        assert_eq!(feet_contact_force(&[100.0, 100.0, 0.5, 100.0], 1.0), 0.0);
+        assert!((feet_contact_force(&[11.0, 21.0, 31.0, 41.0], 1.0) - 100.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn initial_leg_kernel_is_one_per_joint_at_the_initial_pose() {
+        let q = [0.1, -0.2, 0.3];
+        assert!((initial_leg_joints(&q, &q, 0.05) - 3.0).abs() < 1e-12);
+        assert!(initial_leg_joints(&[0.15, -0.2, 0.3], &q, 0.05) < 3.0);
+    }
+
+    #[test]
+    fn limit_violation_is_l1_outside_only() {
+        let lim = [(-1.0, 1.0), (-1.0, 1.0)];
+        assert_eq!(target_limit_violation(&[0.5, -0.5], &lim), 0.0);
+        assert!((target_limit_violation(&[1.25, -1.5], &lim) - 0.75).abs() < 1e-12);
+    }
+
+    #[test]
+    fn compute_weighs_and_scales_by_dt() {
+        let c = RewardConfig::default();
+        let mut best = [f64::INFINITY; 3];
+        let mut fresh = [f64::INFINITY; 3];
+        assert_eq!(
+            progress(&[0.5; 3], &mut fresh),
+            0.0,
+            "a fresh command pays no progress"
+        );
+        let forces = [50.0; 4];
+        let q = [0.0; 12];
+        let z = [0.0; 18];
+        let tau = [10.0; 18];
+        let m = StepMeasures {
+            tracking_active: true,
+            distances: [0.0; 3],
+            pos_err: 0.0,
+            rot_err: 0.0,
+            foot_forces: &forces,
+            leg_q: &q,
+            leg_q_init: &q,
+            tau: &tau,
+            qd: &z,
+            qd_prev: &z,
+            action: &z,
+            action_prev: &z,
+            targets: &z,
+            limits: &[(-1.0, 1.0); 18],
+        };
+        let mut out = [0.0; NUM_TERMS];
+        let total = compute(&c, &m, &mut best, 2.0, 0.02, &mut out);
+        assert!((out[0] - 13.0 * 1.5 * 0.02).abs() < 1e-12);
+        assert!((out[2] - 0.015 * 4.0 * 49.0 * 0.02).abs() < 1e-12);
+        assert!((out[3] - 0.4 * 12.0 * 0.02).abs() < 1e-12);
+        assert!((out[4] - (-3e-5) * 18.0 * 100.0 * 0.02).abs() < 1e-12);
+        assert!((total - out.iter().sum::<f64>()).abs() < 1e-12);
+    }
+}

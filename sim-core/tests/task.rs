@@ -1,0 +1,321 @@
+//! The pose-tracking task end to end: observation layout, the command sampler, episode
+//! bookkeeping, and a scripted IK controller that must track a reachable command.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use nalgebra::Isometry3;
+use rand::SeedableRng;
+use sim_core::env::{BankConfig, InitialStateBank};
+use sim_core::physics::PhysicsConfig;
+use sim_core::robot::Robot;
+use sim_core::task::commands::sample_command;
+use sim_core::task::config::{CommandConfig, RandomizationConfig};
+use sim_core::task::ik::{self, IkConfig};
+use sim_core::task::keypoints::pose_error;
+use sim_core::task::workspace::CollisionChecker;
+use sim_core::task::{EpisodeEnd, ObsGroup, PoseTrackingEnv, TaskConfig, Workspace};
+use sim_core::terrain::{Terrain, TerrainConfig, TerrainKind};
+
+fn alma() -> Arc<Robot> {
+    Arc::new(
+        Robot::load(Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../assets/robots/alma/robot.toml"
+        )))
+        .unwrap(),
+    )
+}
+
+fn small_workspace_config() -> CommandConfig {
+    CommandConfig {
+        workspace_samples: 1000,
+        workspace_max_tries: 300_000,
+        ..Default::default()
+    }
+}
+
+fn quiet_task() -> TaskConfig {
+    let mut c = TaskConfig {
+        randomization: RandomizationConfig::none(),
+        commands: small_workspace_config(),
+        ..Default::default()
+    };
+    c.observations.noise = false;
+    c.curriculum.enabled = false;
+    c
+}
+
+fn make_env(kinds: &[TerrainKind], config: TaskConfig, n: usize) -> PoseTrackingEnv {
+    let robot = alma();
+    let terrain =
+        Arc::new(Terrain::generate(&TerrainConfig::one_column_per_kind(kinds, 1)).unwrap());
+    let physics = PhysicsConfig::default();
+    let tiles: Vec<usize> = (0..terrain.tiles().len()).collect();
+    let bank = Arc::new(InitialStateBank::build(
+        &robot,
+        &terrain,
+        &tiles,
+        &physics,
+        &BankConfig {
+            drops_per_tile: 1,
+            spread: 0.0,
+            ..Default::default()
+        },
+    ));
+    let ws = Arc::new(Workspace::sample(&robot, &config.commands));
+    PoseTrackingEnv::new(robot, terrain, bank, ws, config, physics, n, 11).unwrap()
+}
+
+#[test]
+fn collision_checker_accepts_the_default_and_refuses_a_folded_arm() {
+    let robot = alma();
+    let checker = CollisionChecker::new(&robot);
+    let q = robot.default_positions();
+    assert!(!checker.collides(&robot.model.forward_kinematics(&robot.to_model_order(&q))));
+    // Any arm configuration that puts the end effector inside the trunk must collide.
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+    let arm = robot.group("arm");
+    let mut found = 0;
+    for _ in 0..20000 {
+        let mut q = q.clone();
+        for j in arm.clone() {
+            q[j] = rand::Rng::random_range(&mut rng, -1.8..1.8);
+        }
+        let ee = ik::ee_in_base(&robot, &q).translation.vector;
+        if ee.x.abs() < 0.35 && ee.y.abs() < 0.06 && ee.z > -0.1 && ee.z < 0.12 {
+            found += 1;
+            assert!(
+                checker.collides(&robot.model.forward_kinematics(&robot.to_model_order(&q))),
+                "arm through the trunk at {q:?}"
+            );
+        }
+    }
+    assert!(
+        found > 0,
+        "the search should find arm poses through the trunk"
+    );
+}
+
+#[test]
+fn workspace_bins_are_balanced_and_cached() {
+    let robot = alma();
+    let c = small_workspace_config();
+    let ws = Workspace::sample(&robot, &c);
+    assert_eq!(ws.bins.len(), 5);
+    for b in &ws.bins {
+        assert_eq!(b.len(), 200, "each bin holds samples/bins poses");
+    }
+    // Raw occupancy falls off towards the outer cylinder (the paper: 51/21/13/6/2 %).
+    assert!(ws.raw_fraction[0] > ws.raw_fraction[4]);
+    // Every kept pose was collision-free: re-solve each sampled pose's IK is costly, so check
+    // the radii instead — every pose sits in its bin.
+    for (i, b) in ws.bins.iter().enumerate() {
+        for p in b {
+            let r = p.translation.vector.xy().norm() / ws.max_radius * 5.0;
+            assert!(r >= i as f64 - 1e-9 && (r < (i + 1) as f64 + 1e-9 || i == 4));
+        }
+    }
+    let dir = std::env::temp_dir().join(format!("wbc-ws-{}", std::process::id()));
+    let a = Workspace::load_or_sample(&robot, &c, Some(&dir));
+    let path = Workspace::cache_path(&robot, &c, &dir);
+    assert!(path.exists());
+    let b = Workspace::load_or_sample(&robot, &c, Some(&dir));
+    assert_eq!(a, b, "the cached workspace reads back identical");
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn commands_stay_above_the_terrain() {
+    let robot = alma();
+    let c = small_workspace_config();
+    let ws = Workspace::sample(&robot, &c);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let base = Isometry3::translation(0.0, 0.0, 0.55);
+    // A ground 0.6 m high under x > 0: commands there must come out above 0.68 m.
+    let ground = |x: f64, _y: f64| if x > 0.0 { 0.6 } else { 0.0 };
+    for _ in 0..500 {
+        let (t, _) = sample_command(&ws, &c, &base, ground, &mut rng);
+        let p = t.translation.vector;
+        assert!(
+            p.z >= ground(p.x, p.y) + 0.08 - 1e-12,
+            "command at {p:?} is below terrain + 0.08"
+        );
+    }
+}
+
+#[test]
+fn observation_layout_matches_the_documented_order() {
+    let env = make_env(&[TerrainKind::Flat], quiet_task(), 1);
+    let l = &env.shared.policy_layout;
+    assert_eq!(l.dim(), 54);
+    let expected = [
+        (ObsGroup::ProjectedGravity, 0),
+        (ObsGroup::BaseLinVel, 3),
+        (ObsGroup::BaseAngVel, 6),
+        (ObsGroup::JointPos, 9),
+        (ObsGroup::PrevActions, 27),
+        (ObsGroup::KeypointError, 45),
+    ];
+    for (g, at) in expected {
+        assert_eq!(l.offset(g), Some(at), "{g:?}");
+    }
+    assert_eq!(
+        l.offset(ObsGroup::JointVel),
+        None,
+        "joint velocities are off by default"
+    );
+    // Values index by index against the state.
+    let o = env.observations();
+    let s = env.sim(0).state();
+    for i in 0..3 {
+        assert!((o[i] as f64 - s.projected_gravity[i]).abs() < 1e-6);
+        assert!((o[3 + i] as f64 - s.base_lin_vel[i]).abs() < 1e-6);
+    }
+    let q0 = env.shared.robot.default_positions();
+    for j in 0..18 {
+        assert!((o[9 + j] as f64 - (s.q[j] - q0[j])).abs() < 1e-6);
+        assert_eq!(o[27 + j], 0.0, "no previous action after a reset");
+    }
+    let kp = sim_core::task::keypoints::keypoints(&s.ee_pose, 0.3);
+    let tk = sim_core::task::keypoints::keypoints(&env.target(0), 0.3);
+    let d = s.base_rot.inverse() * (kp[1] - tk[1]);
+    for i in 0..3 {
+        assert!((o[45 + 3 + i] as f64 - d[i]).abs() < 1e-5);
+    }
+    let mut ablation = quiet_task();
+    ablation.observations.joint_velocities = true;
+    ablation.observations.privileged_critic = true;
+    let env = make_env(&[TerrainKind::Flat], ablation, 1);
+    assert_eq!(env.obs_dim(), 72);
+    assert_eq!(env.critic_obs_dim(), 72 + 1 + 4 + 1);
+}
+
+#[test]
+fn episodes_time_out_as_truncations_after_twelve_seconds() {
+    let mut env = make_env(&[TerrainKind::Flat], quiet_task(), 2);
+    let zeros = vec![0.0f32; 2 * 18];
+    let mut ends = Vec::new();
+    for step in 1..=600 {
+        let out = env.step(&zeros);
+        assert!(out.rewards.iter().all(|r| r.is_finite()));
+        assert!(out.obs.iter().all(|v| v.is_finite()));
+        if step < 600 {
+            assert_eq!(
+                out.truncated,
+                &[0, 0],
+                "no time-out before 12 s (step {step})"
+            );
+        } else {
+            assert_eq!(out.truncated, &[1, 1]);
+            assert_eq!(out.terminated, &[0, 0]);
+        }
+        ends.extend(env.drain_finished());
+    }
+    assert_eq!(ends.len(), 2);
+    for e in &ends {
+        assert_eq!(e.end, EpisodeEnd::TimeOut);
+        assert_eq!(e.steps, 600);
+        assert_eq!(e.command_errors.len(), 3, "three commands per episode");
+    }
+}
+
+#[test]
+fn nan_actions_are_neutralised_and_counted() {
+    let mut env = make_env(&[TerrainKind::Flat], quiet_task(), 1);
+    let mut a = vec![0.0f32; 18];
+    a[4] = f32::NAN;
+    let out = env.step(&a);
+    assert!(out.obs.iter().all(|v| v.is_finite()));
+    assert_eq!(env.bad_actions, 1);
+}
+
+/// Closed-loop IK on the arm with the legs at their default targets: the tracking reward must
+/// be near its maximum and the error below 1 cm / 1° by the end of the window; zero actions
+/// must not track.
+#[test]
+fn scripted_ik_tracks_a_reachable_command() {
+    let c = quiet_task();
+    let mut env = make_env(&[TerrainKind::Flat], c.clone(), 1);
+    let robot = env.shared.robot.clone();
+    let q0 = robot.default_positions();
+    let arm = robot.group("arm");
+    // A command the arm reaches from the stance: the end effector at moderately moved arm joints.
+    let mut q_cmd = env.sim(0).state().q.clone();
+    for (k, j) in arm.clone().enumerate() {
+        q_cmd[j] += [0.5, 0.3, -0.4, 0.3, 0.4, 0.5][k];
+    }
+    let s = env.sim(0).state();
+    let base0 = Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
+    let target = base0 * ik::ee_in_base(&robot, &q_cmd);
+    env.set_target(0, target);
+
+    let mut offset = [0.0; 18];
+    let mut q_ik = env.sim(0).state().q.clone();
+    let mut q_ref: Option<Vec<f64>> = None;
+    let (mut err_pos, mut err_rot, mut n) = (0.0, 0.0, 0);
+    let mut tracking = 0.0f32;
+    for step in 1..=200 {
+        let s = env.sim(0).state().clone();
+        let base = Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
+        // Each solve starts from the first solution, so the redundant shoulder/forearm rotation
+        // cannot drift along the null space from step to step.
+        if let Some(r) = &q_ref {
+            q_ik.copy_from_slice(r);
+        }
+        q_ik[..12].copy_from_slice(&s.q[..12]);
+        ik::solve(
+            &robot,
+            &(base.inverse() * target),
+            &mut q_ik,
+            &IkConfig::default(),
+        );
+        q_ref.get_or_insert_with(|| q_ik.clone());
+        let mut action = vec![0.0f32; 18];
+        for j in arm.clone() {
+            // Integral action removes the PD's steady-state sag under gravity; only near the
+            // solution, so the first large move does not wind it up.
+            let e = q_ik[j] - s.q[j];
+            if e.abs() < 0.05 {
+                offset[j] = (offset[j] + 0.1 * e).clamp(-0.2, 0.2);
+            }
+            action[j] = ((q_ik[j] + offset[j] - q0[j]) / c.action_scale) as f32;
+        }
+        let r = env.step(&action).rewards[0];
+        if step > 150 {
+            let (p, o) = pose_error(&env.sim(0).state().ee_pose, &target);
+            err_pos += p;
+            err_rot += o;
+            n += 1;
+            tracking += r;
+        }
+    }
+    let (p, o) = (err_pos / n as f64, (err_rot / n as f64).to_degrees());
+    assert!(
+        p < 0.01 && o < 1.0,
+        "IK tracking error {:.2} cm / {:.2}°",
+        p * 100.0,
+        o
+    );
+    // The tracking term's maximum per step is 13 · 3 / T_r · dt = 0.39; the penalties are small.
+    let mean = tracking / n as f32;
+    assert!(
+        mean > 0.3,
+        "mean reward {mean} should be near the tracking maximum 0.39"
+    );
+
+    let mut env = make_env(&[TerrainKind::Flat], c, 1);
+    env.set_target(0, target);
+    let mut e = 0.0;
+    for step in 1..=200 {
+        env.step(&[0.0; 18]);
+        if step > 150 {
+            e += pose_error(&env.sim(0).state().ee_pose, &target).0;
+        }
+    }
+    assert!(
+        e / 50.0 > 0.05,
+        "zero actions should not track ({:.3} m)",
+        e / 50.0
+    );
+}
