@@ -6,3 +6,4 @@ pub mod physics;
 pub mod robot;
 pub mod task;
 pub mod terrain;
+pub mod setup;

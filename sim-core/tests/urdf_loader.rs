@@ -205,3 +205,11 @@ fn tempdir() -> std::path::PathBuf {
     std::fs::create_dir_all(&d).unwrap();
     d
 }
+
+#[test]
+fn builtin_robot_equals_the_asset_files() {
+    let builtin = sim_core::setup::load_robot("builtin:alma").unwrap();
+    let files = Robot::load(&assets().join("alma/robot.toml")).unwrap();
+    assert_eq!(format!("{:?}", builtin.model), format!("{:?}", files.model));
+    assert_eq!(format!("{:?}", builtin.joints), format!("{:?}", files.joints));
+}
