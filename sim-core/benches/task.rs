@@ -19,11 +19,26 @@ fn main() {
     let steps = if quick { 100 } else { 300 };
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let robot = Arc::new(Robot::load(&root.join("../assets/robots/alma/robot.toml")).unwrap());
-    let terrain = Arc::new(Terrain::generate(&TerrainConfig { num_rows: 6, ..Default::default() }).unwrap());
+    let terrain = Arc::new(
+        Terrain::generate(&TerrainConfig {
+            num_rows: 6,
+            ..Default::default()
+        })
+        .unwrap(),
+    );
     let physics = PhysicsConfig::default();
     let tiles: Vec<usize> = (0..terrain.tiles().len()).collect();
     let t = Instant::now();
-    let bank = Arc::new(InitialStateBank::build(&robot, &terrain, &tiles, &physics, &BankConfig { drops_per_tile: 1, ..Default::default() }));
+    let bank = Arc::new(InitialStateBank::build(
+        &robot,
+        &terrain,
+        &tiles,
+        &physics,
+        &BankConfig {
+            drops_per_tile: 1,
+            ..Default::default()
+        },
+    ));
     let bank_s = t.elapsed().as_secs_f64();
     let task = TaskConfig::default();
     let t = Instant::now();
@@ -33,9 +48,22 @@ fn main() {
 
     for threads in [1usize, 2] {
         let envs = 8 * threads;
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
         let (task_us, phys_us) = pool.install(|| {
-            let mut env = PoseTrackingEnv::new(robot.clone(), terrain.clone(), bank.clone(), ws.clone(), task.clone(), physics.clone(), envs, 3).unwrap();
+            let mut env = PoseTrackingEnv::new(
+                robot.clone(),
+                terrain.clone(),
+                bank.clone(),
+                ws.clone(),
+                task.clone(),
+                physics.clone(),
+                envs,
+                3,
+            )
+            .unwrap();
             let actions = vec![0.0f32; envs * env.action_dim()];
             for _ in 0..10 {
                 env.step(&actions);
@@ -46,8 +74,20 @@ fn main() {
             }
             let task_us = t.elapsed().as_secs_f64() * 1e6;
             // The same robots on the same tiles, physics only.
-            let env_tiles: Vec<usize> = env.levels().iter().enumerate().map(|(i, &l)| terrain.tile_index(l, i % terrain.num_cols())).collect();
-            let mut batch = EnvBatch::new(robot.clone(), terrain.clone(), bank.clone(), &env_tiles, &physics, 3);
+            let env_tiles: Vec<usize> = env
+                .levels()
+                .iter()
+                .enumerate()
+                .map(|(i, &l)| terrain.tile_index(l, i % terrain.num_cols()))
+                .collect();
+            let mut batch = EnvBatch::new(
+                robot.clone(),
+                terrain.clone(),
+                bank.clone(),
+                &env_tiles,
+                &physics,
+                3,
+            );
             let q0 = robot.default_positions();
             let targets: Vec<f64> = (0..envs * q0.len()).map(|k| q0[k % q0.len()]).collect();
             let mut reports = vec![StepReport::default(); envs];

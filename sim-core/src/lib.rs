@@ -2,8 +2,9 @@
 //! pose-tracking environment that actor processes step.
 
 pub mod env;
+pub mod eval;
 pub mod physics;
 pub mod robot;
+pub mod setup;
 pub mod task;
 pub mod terrain;
-pub mod setup;

@@ -55,10 +55,11 @@ pub struct SimAssets {
 pub fn load_robot(spec: &str) -> Result<Robot, ModelError> {
     match spec {
         "builtin:alma" => {
-            let config: RobotConfig = toml::from_str(ALMA_TOML).map_err(|e| ModelError::Config {
-                path: "builtin:alma".into(),
-                message: e.to_string(),
-            })?;
+            let config: RobotConfig =
+                toml::from_str(ALMA_TOML).map_err(|e| ModelError::Config {
+                    path: "builtin:alma".into(),
+                    message: e.to_string(),
+                })?;
             Robot::new(load_urdf_str(ALMA_URDF)?, config)
         }
         path => Robot::load(Path::new(path)),
@@ -73,8 +74,18 @@ impl SimConfig {
         let robot = Arc::new(load_robot(&self.robot).map_err(|e| e.to_string())?);
         let terrain = Arc::new(Terrain::generate(&self.terrain).map_err(|e| e.to_string())?);
         let tiles: Vec<usize> = (0..terrain.tiles().len()).collect();
-        let bank = Arc::new(InitialStateBank::build(&robot, &terrain, &tiles, &self.physics, &self.bank));
-        let workspace = Arc::new(Workspace::load_or_sample(&robot, &self.task.commands, self.workspace_cache.as_deref()));
+        let bank = Arc::new(InitialStateBank::build(
+            &robot,
+            &terrain,
+            &tiles,
+            &self.physics,
+            &self.bank,
+        ));
+        let workspace = Arc::new(Workspace::load_or_sample(
+            &robot,
+            &self.task.commands,
+            self.workspace_cache.as_deref(),
+        ));
         Ok(SimAssets {
             robot,
             terrain,
@@ -83,7 +94,12 @@ impl SimConfig {
         })
     }
 
-    pub fn make_env(&self, assets: &SimAssets, num_envs: usize, seed: u64) -> Result<PoseTrackingEnv, String> {
+    pub fn make_env(
+        &self,
+        assets: &SimAssets,
+        num_envs: usize,
+        seed: u64,
+    ) -> Result<PoseTrackingEnv, String> {
         PoseTrackingEnv::new(
             assets.robot.clone(),
             assets.terrain.clone(),

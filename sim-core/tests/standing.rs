@@ -116,3 +116,27 @@ fn applied_torque_follows_the_dc_motor_law() {
     }
     assert!(saturated > 0, "the test should exercise the clipping");
 }
+
+#[test]
+fn a_reset_robot_does_not_report_the_contacts_of_the_pose_it_left() {
+    let robot = alma();
+    let good = Isometry3::translation(0.0, 0.0, robot.config.init_height);
+    let mut sim = RobotSim::new(&robot, &flat_tile(8.0), PhysicsConfig::default(), good);
+    let q0 = robot.default_positions();
+    // Fold the knees until a knee hits the ground.
+    let mut t = q0.clone();
+    for j in [2, 5, 8, 11] {
+        t[j] = if j < 6 { -2.6 } else { 2.6 };
+    }
+    sim.set_targets(&t);
+    assert!((0..200).any(|_| {
+        sim.step();
+        sim.state().knee_contact
+    }));
+    sim.reset(&good, &q0, &[0.0; 18]);
+    sim.step();
+    assert!(
+        !sim.state().knee_contact,
+        "stale knee contact right after the reset"
+    );
+}

@@ -319,3 +319,32 @@ fn scripted_ik_tracks_a_reachable_command() {
         e / 50.0
     );
 }
+
+#[test]
+fn evaluation_scores_every_command_and_ik_beats_standing_still() {
+    use sim_core::eval::{self, ArmIk, ZeroAction};
+    let c = quiet_task();
+    let mut env = make_env(&[TerrainKind::Flat], c.clone(), 4);
+    let commands = eval::command_set(&env.shared.workspace, &c.commands, 8, 42);
+    assert_eq!(
+        commands,
+        eval::command_set(&env.shared.workspace, &c.commands, 8, 42),
+        "seeded"
+    );
+    let mut ik = ArmIk::new(4);
+    let r_ik = eval::run(&mut env, &mut ik, &commands, |_, _| {});
+    assert_eq!(
+        r_ik.len(),
+        8,
+        "{:?}",
+        r_ik.iter().map(|r| (r.id, r.errors)).collect::<Vec<_>>()
+    );
+    assert_eq!(
+        r_ik.iter().map(|r| r.id.unwrap()).collect::<Vec<_>>(),
+        (0..8).collect::<Vec<_>>()
+    );
+    let mut env = make_env(&[TerrainKind::Flat], c, 4);
+    let r_zero = eval::run(&mut env, &mut ZeroAction, &commands, |_, _| {});
+    let (a, b) = (eval::summarize(&r_ik), eval::summarize(&r_zero));
+    assert!(a.pos_mean_cm < b.pos_mean_cm, "IK {a:?} vs zero {b:?}");
+}

@@ -211,5 +211,8 @@ fn builtin_robot_equals_the_asset_files() {
     let builtin = sim_core::setup::load_robot("builtin:alma").unwrap();
     let files = Robot::load(&assets().join("alma/robot.toml")).unwrap();
     assert_eq!(format!("{:?}", builtin.model), format!("{:?}", files.model));
-    assert_eq!(format!("{:?}", builtin.joints), format!("{:?}", files.joints));
+    assert_eq!(
+        format!("{:?}", builtin.joints),
+        format!("{:?}", files.joints)
+    );
 }

@@ -28,6 +28,8 @@ pub struct PhysicsConfig {
     pub robot_friction: f64,
     /// Base speed beyond which the state counts as a physics failure [m/s].
     pub max_base_speed: f64,
+    /// Contact force above which a collider counts as touching the ground [N].
+    pub contact_force_threshold: f64,
 }
 
 impl Default for PhysicsConfig {
@@ -40,6 +42,7 @@ impl Default for PhysicsConfig {
             ground_friction: 1.0,
             robot_friction: 1.0,
             max_base_speed: 50.0,
+            contact_force_threshold: 1.0,
         }
     }
 }
@@ -106,6 +109,8 @@ pub struct RobotSim {
     targets: Vec<f64>,
     /// The default stance: the targets a reset starts from (a zero action).
     default_targets: Vec<f64>,
+    /// Set by `reset`: the next step skips the stale contacts of its first physics step.
+    just_reset: bool,
     /// A force held on one body (world frame) during the coming control step, then cleared.
     external_force: Option<(usize, Vector3<f64>)>,
     /// Nominal mass properties per body, so added mass is always relative to the model.
@@ -273,6 +278,7 @@ impl RobotSim {
             targets: robot.default_positions(),
             default_targets: robot.default_positions(),
             external_force: None,
+            just_reset: true,
             nominal_mass,
             state: RobotState::new(n, robot.feet.len()),
         };
@@ -306,11 +312,17 @@ impl RobotSim {
         self.state.knee_contact = false;
         self.state.base_contact = false;
         self.state.other_contact = false;
-        for _ in 0..self.config.decimation {
+        for k in 0..self.config.decimation {
             self.physics_step();
             self.read_joints();
-            self.read_contacts();
+            // The first physics step after a teleport still reports the previous pose's
+            // contact manifolds (rapier keeps them until its next narrow-phase pass), so a
+            // reset robot's contacts are read from the second step on.
+            if !(self.just_reset && k == 0) {
+                self.read_contacts();
+            }
         }
+        self.just_reset = false;
         self.refresh_state();
         StepReport {
             failed: !self.healthy(),
@@ -363,9 +375,14 @@ impl RobotSim {
 
     fn read_contacts(&mut self) {
         let inv_dt = 1.0 / self.config.dt;
+        let threshold = self.config.contact_force_threshold;
         self.state.foot_force.iter_mut().for_each(|f| *f = 0.0);
         for pair in self.world.narrow_phase.contact_pairs() {
-            if !pair.has_any_active_contact() {
+            // A contact counts when the solver pushed through it this step (Isaac Lab's contact
+            // sensors use the same > 1 N rule). Manifolds alone are not enough: right after a
+            // teleport they still hold the contacts of the previous pose.
+            let force = pair.total_impulse_magnitude() as f64 * inv_dt;
+            if force <= threshold {
                 continue;
             }
             let (d1, d2) = (
@@ -420,6 +437,7 @@ impl RobotSim {
         self.world.bodies[root].set_position(pose_to_glam(base_pose), true);
         self.set_joint_state(q, qd);
         self.targets.copy_from_slice(&self.default_targets);
+        self.just_reset = true;
         self.state.tau.iter_mut().for_each(|t| *t = 0.0);
         self.refresh_state();
     }

@@ -46,8 +46,25 @@ pub struct EpisodeStats {
     pub added_mass: f64,
 }
 
+/// One command's outcome: mean errors over its tracking window, or a failure when the episode
+/// ended (fall, contact) before the window closed.
+#[derive(Clone, Debug)]
+pub struct CommandRecord {
+    /// Index in the queued command set (`None` for commands the env sampled itself).
+    pub id: Option<usize>,
+    /// Mean position [m] and orientation [deg] error over the window; `None` if it failed.
+    pub errors: Option<(f64, f64)>,
+    pub level: usize,
+    pub col: usize,
+    pub added_mass: f64,
+}
+
 /// Per-env task state.
 struct TaskState {
+    /// Fixed commands to use before sampling (evaluation), relative to the heading frame.
+    queue: std::collections::VecDeque<(usize, Isometry3<f64>)>,
+    current_id: Option<usize>,
+    records: Vec<CommandRecord>,
     step: usize,
     level: usize,
     col: usize,
@@ -195,6 +212,9 @@ impl PoseTrackingEnv {
             };
             rngs.push(rng);
             tasks.push(TaskState {
+                queue: Default::default(),
+                current_id: None,
+                records: Vec::new(),
                 step: 0,
                 level,
                 col: i % num_cols,
@@ -394,6 +414,29 @@ impl PoseTrackingEnv {
         }
     }
 
+    /// Queues fixed commands (relative to the robot's heading frame when each starts) for env
+    /// `i`; they are used before any sampled command, starting with the next episode.
+    pub fn queue_commands(
+        &mut self,
+        i: usize,
+        commands: impl IntoIterator<Item = (usize, Isometry3<f64>)>,
+    ) {
+        self.tasks[i].queue.extend(commands);
+    }
+
+    /// Commands still queued for env `i`.
+    pub fn queued(&self, i: usize) -> usize {
+        self.tasks[i].queue.len()
+    }
+
+    /// Commands finished (or failed) since the last call.
+    pub fn drain_command_records(&mut self) -> Vec<CommandRecord> {
+        self.tasks
+            .iter_mut()
+            .flat_map(|t| t.records.drain(..))
+            .collect()
+    }
+
     /// Episodes finished since the last call.
     pub fn drain_finished(&mut self) -> Vec<EpisodeStats> {
         self.tasks
@@ -418,7 +461,16 @@ fn new_command(ctx: &Ctx, sim: &RobotSim, task: &mut TaskState, rng: &mut ChaCha
         ctx.terrain
             .max_height_near((x + cx) as f32, (y + cy) as f32) as f64
     };
-    let (target, _) = sample_command(&ctx.workspace, &ctx.config.commands, &base, ground, rng);
+    let target = match task.queue.pop_front() {
+        Some((id, relative)) => {
+            task.current_id = Some(id);
+            super::commands::heading_frame(&base) * relative
+        }
+        None => {
+            task.current_id = None;
+            sample_command(&ctx.workspace, &ctx.config.commands, &base, ground, rng).0
+        }
+    };
     task.target = target;
     task.target_kp = keypoints(&target, ctx.d.side);
     task.best = distances(&keypoints(&ee_pose(ctx, sim), ctx.d.side), &task.target_kp);
@@ -600,6 +652,14 @@ fn step_env(
         if n > 0 {
             task.command_errors.push((p / n as f64, o / n as f64));
         }
+        let errors = (n > 0).then(|| (p / n as f64, o / n as f64));
+        task.records.push(CommandRecord {
+            id: task.current_id,
+            errors,
+            level: task.level,
+            col: task.col,
+            added_mass: task.added_mass,
+        });
         if task.step < d.episode_steps {
             new_command(ctx, sim, task, rng);
         }
@@ -638,6 +698,16 @@ fn finish_episode(
     rng: &mut ChaCha8Rng,
     end: EpisodeEnd,
 ) {
+    if end != EpisodeEnd::TimeOut && task.step % ctx.d.command_steps != 0 {
+        // The running command never reached the end of its window: it failed.
+        task.records.push(CommandRecord {
+            id: task.current_id,
+            errors: None,
+            level: task.level,
+            col: task.col,
+            added_mass: task.added_mass,
+        });
+    }
     let n = task.command_errors.len();
     let mean = (n > 0).then(|| {
         let (p, o) = task
