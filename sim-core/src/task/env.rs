@@ -698,7 +698,7 @@ fn finish_episode(
     rng: &mut ChaCha8Rng,
     end: EpisodeEnd,
 ) {
-    if end != EpisodeEnd::TimeOut && task.step % ctx.d.command_steps != 0 {
+    if end != EpisodeEnd::TimeOut && !task.step.is_multiple_of(ctx.d.command_steps) {
         // The running command never reached the end of its window: it failed.
         task.records.push(CommandRecord {
             id: task.current_id,
