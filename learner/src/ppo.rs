@@ -1,0 +1,495 @@
+//! The PPO update (Schulman et al. 2017), with rsl_rl's choices: clipped value loss, an entropy
+//! bonus, global advantage normalisation, KL-adaptive learning rate, gradient-norm clipping.
+//!
+//! [`Ppo::update`] reads top to bottom like the algorithm:
+//! 1. evaluate the critic on the rollout → V(s_t), V(s_T), V(s_final) for time-outs;
+//! 2. GAE → advantages and returns; normalise advantages;
+//! 3. for each epoch, for each mini-batch (a slice of one random permutation of the flat batch):
+//!    new log π(a|s), V(s), entropy; KL(behaviour ‖ new) → adapt the learning rate; clipped
+//!    surrogate + c_v · clipped value loss − c_e · entropy; backward; clip; Adam step;
+//! 4. merge the rollout into the observation normalisers (after the update, as rsl_rl does).
+use std::collections::{BTreeMap, HashMap};
+use std::time::Instant;
+
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use tch::{Kind, Tensor};
+
+use crate::checkpoint::{Checkpoint, CheckpointMeta, CHECKPOINT_FORMAT_VERSION};
+use crate::config::{LrSchedule, PpoConfig, TrainConfig};
+use crate::error::{Error, Result};
+use crate::model::{gaussian_entropy, gaussian_kl, gaussian_log_prob, ActorCritic, ModelDims};
+use crate::optim::{clip_grad_norm, Adam};
+use crate::rng::{self, RngState};
+use crate::storage::{compute_gae, Rollout};
+
+/// PPO's clipped surrogate objective as a loss (to minimise):
+/// mean_i max(−A_i·ρ_i, −A_i·clip(ρ_i, 1−ε, 1+ε)), ρ_i = exp(log π_new − log π_behaviour).
+pub fn clipped_surrogate_loss(
+    log_prob: &Tensor,
+    old_log_prob: &Tensor,
+    advantages: &Tensor,
+    clip: f64,
+) -> Tensor {
+    let ratio = (log_prob - old_log_prob).exp();
+    let surrogate = -advantages * &ratio;
+    let surrogate_clipped = -advantages * ratio.clamp(1.0 - clip, 1.0 + clip);
+    surrogate.maximum(&surrogate_clipped).mean(Kind::Float)
+}
+
+/// Value loss. Clipped (PPO2 / rsl_rl): the new value may move at most ε from the value it had
+/// before the update, and the worse of the two squared errors is taken:
+/// mean max((V − R)², (V_old + clip(V − V_old, −ε, ε) − R)²). Unclipped: mean (V − R)².
+pub fn value_loss(
+    values: &Tensor,
+    old_values: &Tensor,
+    returns: &Tensor,
+    clip: f64,
+    clipped: bool,
+) -> Tensor {
+    if clipped {
+        let value_clipped = old_values + (values - old_values).clamp(-clip, clip);
+        let losses = (values - returns).square();
+        let losses_clipped = (value_clipped - returns).square();
+        losses.maximum(&losses_clipped).mean(Kind::Float)
+    } else {
+        (values - returns).square().mean(Kind::Float)
+    }
+}
+
+/// rsl_rl's adaptive learning rate: shrink by `factor` when the policy moved too far
+/// (KL > 2·target), grow when it barely moved (0 < KL < target/2), within [lr_min, lr_max].
+pub fn adaptive_learning_rate(lr: f64, kl: f64, cfg: &PpoConfig) -> f64 {
+    if kl > cfg.desired_kl * 2.0 {
+        (lr / cfg.lr_factor).max(cfg.lr_min)
+    } else if kl < cfg.desired_kl / 2.0 && kl > 0.0 {
+        (lr * cfg.lr_factor).min(cfg.lr_max)
+    } else {
+        lr
+    }
+}
+
+/// Wall-clock split of an update (CPU ops are synchronous, so these are real; on CUDA they
+/// only measure launch time unless the device is synchronised).
+#[derive(Serialize, Deserialize, Clone, Debug, Default, PartialEq)]
+pub struct UpdateTimings {
+    /// Critic pass over the rollout, GAE, flattening, advantage normalisation.
+    pub prepare_s: f64,
+    /// Gathering mini-batches with the permutation index.
+    pub gather_s: f64,
+    /// Forward passes and losses (incl. the KL for the schedule).
+    pub forward_s: f64,
+    pub backward_s: f64,
+    /// Gradient clipping and the Adam step.
+    pub optimizer_s: f64,
+    /// Normaliser update and statistics.
+    pub finish_s: f64,
+    pub total_s: f64,
+}
+
+/// Mean losses and diagnostics of one update.
+#[derive(Serialize, Deserialize, Clone, Debug, Default, PartialEq)]
+pub struct UpdateStats {
+    pub surrogate_loss: f64,
+    pub value_loss: f64,
+    pub entropy: f64,
+    /// Mean KL(behaviour ‖ current) over mini-batches.
+    pub kl: f64,
+    /// Fraction of samples whose ratio was clipped.
+    pub clip_fraction: f64,
+    /// Mean pre-clipping gradient norms.
+    pub actor_grad_norm: f64,
+    pub critic_grad_norm: f64,
+    /// Learning rate after the update.
+    pub learning_rate: f64,
+    pub mean_action_std: f64,
+    pub num_mini_batches: usize,
+    pub timings: UpdateTimings,
+}
+
+/// The learner: model, optimizer, schedule state, RNG for mini-batch permutations.
+#[derive(Debug)]
+pub struct Ppo {
+    pub cfg: PpoConfig,
+    pub model: ActorCritic,
+    pub optimizer: Adam,
+    /// Current learning rate (changed by the adaptive schedule; checkpointed).
+    pub learning_rate: f64,
+    /// Number of completed updates (= policy version).
+    pub num_updates: u64,
+    rng: ChaCha8Rng,
+    actor_params: Vec<(String, Tensor)>,
+    critic_params: Vec<(String, Tensor)>,
+}
+
+impl Ppo {
+    /// Builds model and optimizer on `config.device` with `config.seed`.
+    pub fn new(config: &TrainConfig, dims: ModelDims) -> Result<Self> {
+        config.validate()?;
+        let device = config.tch_device()?;
+        let model = ActorCritic::new(&config.model, dims, device, config.seed)?;
+        let actor_params = model.actor_parameters();
+        let critic_params = model.critic_parameters();
+        let all: Vec<(String, Tensor)> = actor_params
+            .iter()
+            .chain(critic_params.iter())
+            .map(|(n, t)| (n.clone(), t.shallow_clone()))
+            .collect();
+        let cfg = config.ppo.clone();
+        let optimizer = Adam::new(all, cfg.adam_beta1, cfg.adam_beta2, cfg.adam_eps);
+        Ok(Ppo {
+            learning_rate: cfg.learning_rate,
+            cfg,
+            model,
+            optimizer,
+            num_updates: 0,
+            rng: rng::stream(config.seed, rng::Stream::Minibatch),
+            actor_params,
+            critic_params,
+        })
+    }
+
+    pub fn rng_state(&self) -> RngState {
+        RngState::capture(&self.rng)
+    }
+
+    pub fn set_rng_state(&mut self, s: &RngState) -> Result<()> {
+        self.rng = s
+            .restore()
+            .ok_or_else(|| Error::Data("bad minibatch RNG state".into()))?;
+        Ok(())
+    }
+
+    /// The learner's part of a checkpoint: model and normalisers, Adam moments and step, learning
+    /// rate, update count, the mini-batch RNG, and `config`. The caller adds its own RNG streams,
+    /// `env_state`, `total_env_steps` and `runner_state` before saving.
+    pub fn checkpoint(&self, config: &TrainConfig, iteration: u64) -> Result<Checkpoint> {
+        let mut rng = BTreeMap::new();
+        rng.insert("minibatch".to_string(), self.rng_state());
+        Ok(Checkpoint {
+            meta: CheckpointMeta {
+                format_version: CHECKPOINT_FORMAT_VERSION,
+                iteration,
+                num_updates: self.num_updates,
+                learning_rate_bits: self.learning_rate.to_bits(),
+                adam_step: self.optimizer.step,
+                total_env_steps: 0,
+                model_dims: self.model.dims,
+                config: config.clone(),
+                rng,
+                runner_state: serde_json::Value::Null,
+            },
+            model: self.model.named_state(),
+            adam: self
+                .optimizer
+                .moments()
+                .map(|(n, m, v)| (n.to_string(), m.shallow_clone(), v.shallow_clone()))
+                .collect(),
+            env_state: Vec::new(),
+        })
+    }
+
+    /// Restores what [`Ppo::checkpoint`] saved. The model dimensions and [`ModelConfig`] must
+    /// match; PPO hyperparameters are taken from the current config (so a resumed run may change
+    /// them), while the adaptive learning rate continues from the checkpoint.
+    ///
+    /// [`ModelConfig`]: crate::config::ModelConfig
+    pub fn restore(&mut self, ckpt: &Checkpoint) -> Result<()> {
+        let m = &ckpt.meta;
+        if m.model_dims != self.model.dims {
+            return Err(Error::Data(format!(
+                "checkpoint model dims {:?} differ from the current {:?}",
+                m.model_dims, self.model.dims
+            )));
+        }
+        if m.config.model != self.model.config {
+            return Err(Error::Config(format!(
+                "checkpoint model config {:?} differs from the current {:?}",
+                m.config.model, self.model.config
+            )));
+        }
+        self.model.load_named_state(&ckpt.model_map())?;
+        let mut moments: HashMap<&str, (Tensor, Tensor)> = ckpt
+            .adam
+            .iter()
+            .map(|(n, a, b)| (n.as_str(), (a.shallow_clone(), b.shallow_clone())))
+            .collect();
+        self.optimizer
+            .load_moments(m.adam_step, |n| moments.remove(n))?;
+        self.learning_rate = ckpt.learning_rate();
+        self.num_updates = m.num_updates;
+        let rng = m
+            .rng
+            .get("minibatch")
+            .ok_or_else(|| Error::Data("checkpoint lacks the minibatch RNG stream".into()))?;
+        self.set_rng_state(rng)
+    }
+
+    /// Runs one PPO update on a complete rollout.
+    pub fn update(&mut self, rollout: &Rollout) -> Result<UpdateStats> {
+        rollout.check_complete()?;
+        let spec = rollout.spec();
+        let d = self.model.dims;
+        if (spec.obs_dim, spec.critic_obs_dim, spec.action_dim)
+            != (d.obs_dim, d.critic_obs_dim, d.action_dim)
+        {
+            return Err(Error::Data(format!(
+                "rollout dims {spec:?} do not match the model {d:?}"
+            )));
+        }
+        let cfg = self.cfg.clone();
+        let mut tm = UpdateTimings::default();
+        let t_start = Instant::now();
+
+        // 1–2. Values, GAE targets, flat batch.
+        let (t_len, n_envs) = (spec.num_steps as i64, spec.num_envs as i64);
+        let batch = t_len * n_envs;
+        let obs = rollout.obs.view([batch, d.obs_dim as i64]);
+        let critic_obs = rollout.critic_obs.view([batch, d.critic_obs_dim as i64]);
+        let (values, advantages, returns) = tch::no_grad(|| {
+            let values = self
+                .model
+                .value_inference(&critic_obs)
+                .view([t_len, n_envs]);
+            let last_values = self.model.value_inference(&rollout.last_critic_obs);
+            let (boot_idx, boot_obs) = rollout.bootstrap();
+            let bootstrap_values = Tensor::zeros([batch], (Kind::Float, rollout.device()));
+            if boot_idx.numel() > 0 {
+                let mut bv = bootstrap_values.shallow_clone();
+                let _ = bv.index_copy_(0, &boot_idx, &self.model.value_inference(&boot_obs));
+            }
+            let (adv, ret) = compute_gae(
+                &rollout.rewards,
+                &values,
+                &last_values,
+                &rollout.terminated,
+                &rollout.truncated,
+                &bootstrap_values.view([t_len, n_envs]),
+                cfg.gamma,
+                cfg.lam,
+            );
+            let mut adv = adv.view([batch]);
+            if !cfg.normalize_advantage_per_mini_batch {
+                adv = normalize(&adv);
+            }
+            (values.view([batch]), adv, ret.view([batch]))
+        });
+        let actions = rollout.actions.view([batch, d.action_dim as i64]);
+        let old_log_prob = rollout.log_probs.view([batch]);
+        let old_mean = rollout.action_mean.view([batch, d.action_dim as i64]);
+        let old_std = rollout.action_std.view([batch, d.action_dim as i64]);
+        tm.prepare_s = t_start.elapsed().as_secs_f64();
+
+        // 3. Epochs × mini-batches.
+        let mb_size = (batch as usize / cfg.num_mini_batches) as i64;
+        if mb_size == 0 {
+            return Err(Error::Config(format!(
+                "batch of {batch} samples is smaller than {} mini-batches",
+                cfg.num_mini_batches
+            )));
+        }
+        let mut perm = self.permutation(batch as usize, rollout.device());
+        let mut sums = [0f64; 7]; // surrogate, value, entropy, kl, clipfrac, actor gn, critic gn
+        let mut n_mb = 0usize;
+        for epoch in 0..cfg.num_learning_epochs {
+            if epoch > 0 && cfg.reshuffle_each_epoch {
+                perm = self.permutation(batch as usize, rollout.device());
+            }
+            for i in 0..cfg.num_mini_batches as i64 {
+                let t0 = Instant::now();
+                let idx = perm.narrow(0, i * mb_size, mb_size);
+                let obs_b = obs.index_select(0, &idx);
+                let critic_obs_b = critic_obs.index_select(0, &idx);
+                let actions_b = actions.index_select(0, &idx);
+                let old_log_prob_b = old_log_prob.index_select(0, &idx);
+                let old_mean_b = old_mean.index_select(0, &idx);
+                let old_std_b = old_std.index_select(0, &idx);
+                let old_values_b = values.index_select(0, &idx);
+                let returns_b = returns.index_select(0, &idx);
+                let mut advantages_b = advantages.index_select(0, &idx);
+                if cfg.normalize_advantage_per_mini_batch {
+                    advantages_b = normalize(&advantages_b);
+                }
+                let t1 = Instant::now();
+
+                // New policy and value on the mini-batch.
+                let mean = self.model.policy.action_mean(&obs_b);
+                let log_std = self.model.policy.log_std();
+                let log_prob = gaussian_log_prob(&actions_b, &mean, &log_std);
+                let entropy = gaussian_entropy(&log_std);
+                let value = self.model.value(&critic_obs_b);
+
+                // KL(behaviour ‖ new) from the stored behaviour mean/std → learning rate, applied
+                // to this mini-batch's step (as rsl_rl does).
+                let kl = tch::no_grad(|| {
+                    let std = log_std.exp().expand_as(&mean);
+                    gaussian_kl(&old_mean_b, &old_std_b, &mean, &std)
+                        .mean(Kind::Float)
+                        .double_value(&[])
+                });
+                if cfg.schedule == LrSchedule::Adaptive {
+                    self.learning_rate = adaptive_learning_rate(self.learning_rate, kl, &cfg);
+                }
+
+                let surrogate = clipped_surrogate_loss(
+                    &log_prob,
+                    &old_log_prob_b,
+                    &advantages_b,
+                    cfg.clip_param,
+                );
+                let v_loss = value_loss(
+                    &value,
+                    &old_values_b,
+                    &returns_b,
+                    cfg.clip_param,
+                    cfg.use_clipped_value_loss,
+                );
+                let loss = &surrogate + &v_loss * cfg.value_loss_coef - &entropy * cfg.entropy_coef;
+                let t2 = Instant::now();
+
+                self.optimizer.zero_grad();
+                loss.backward();
+                let t3 = Instant::now();
+
+                let (gn_a, gn_c) = if cfg.clip_grad_per_network {
+                    (
+                        clip_grad_norm(&self.actor_params, cfg.max_grad_norm),
+                        clip_grad_norm(&self.critic_params, cfg.max_grad_norm),
+                    )
+                } else {
+                    let gn = clip_grad_norm(self.optimizer.parameters(), cfg.max_grad_norm);
+                    (gn, gn)
+                };
+                self.optimizer.step(self.learning_rate);
+                let t4 = Instant::now();
+
+                let clip_frac = tch::no_grad(|| {
+                    (&log_prob - &old_log_prob_b)
+                        .exp()
+                        .g_sub_scalar(1.0)
+                        .abs()
+                        .gt(cfg.clip_param)
+                        .to_kind(Kind::Float)
+                        .mean(Kind::Float)
+                        .double_value(&[])
+                });
+                for (s, x) in sums.iter_mut().zip([
+                    surrogate.double_value(&[]),
+                    v_loss.double_value(&[]),
+                    entropy.double_value(&[]),
+                    kl,
+                    clip_frac,
+                    gn_a,
+                    gn_c,
+                ]) {
+                    *s += x;
+                }
+                n_mb += 1;
+                tm.gather_s += (t1 - t0).as_secs_f64();
+                tm.forward_s += (t2 - t1).as_secs_f64();
+                tm.backward_s += (t3 - t2).as_secs_f64();
+                tm.optimizer_s += (t4 - t3).as_secs_f64();
+            }
+        }
+
+        // 4. Normalisers learn from this rollout's observations.
+        let t5 = Instant::now();
+        self.model.update_normalizers(&obs, &critic_obs);
+        self.num_updates += 1;
+        let k = n_mb as f64;
+        let stats = UpdateStats {
+            surrogate_loss: sums[0] / k,
+            value_loss: sums[1] / k,
+            entropy: sums[2] / k,
+            kl: sums[3] / k,
+            clip_fraction: sums[4] / k,
+            actor_grad_norm: sums[5] / k,
+            critic_grad_norm: sums[6] / k,
+            learning_rate: self.learning_rate,
+            mean_action_std: self.model.policy.std().mean(Kind::Float).double_value(&[]),
+            num_mini_batches: n_mb,
+            timings: UpdateTimings {
+                finish_s: t5.elapsed().as_secs_f64(),
+                total_s: t_start.elapsed().as_secs_f64(),
+                ..tm
+            },
+        };
+        Ok(stats)
+    }
+
+    fn permutation(&mut self, n: usize, device: tch::Device) -> Tensor {
+        Tensor::from_slice(&rng::permutation(&mut self.rng, n)).to_device(device)
+    }
+}
+
+fn normalize(x: &Tensor) -> Tensor {
+    // torch's Tensor.std() is the unbiased estimator; rsl_rl uses it.
+    (x - x.mean(Kind::Float)) / (x.std(true) + 1e-8)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn t(v: &[f32]) -> Tensor {
+        Tensor::from_slice(v)
+    }
+
+    #[test]
+    fn surrogate_loss_on_hand_inputs() {
+        // ratios: e^0 = 1, e^0.5 ≈ 1.6487 (clipped to 1.2 for A > 0), e^-0.5 ≈ 0.6065 (clipped to 0.8)
+        let old = t(&[0.0, 0.0, 0.0, 0.0]);
+        let new = t(&[0.0, 0.5, -0.5, 0.5]);
+        let adv = t(&[1.0, 2.0, -1.0, -1.0]);
+        let l = clipped_surrogate_loss(&new, &old, &adv, 0.2).double_value(&[]);
+        let r1 = 0.5f64.exp();
+        let r2 = (-0.5f64).exp();
+        // per sample max(−A·ρ, −A·clip(ρ)):
+        let s = [
+            -1.0,                        // A=1, ρ=1
+            (-2.0 * r1).max(-2.0 * 1.2), // A=2: −2.4 (clipped is the pessimistic one)
+            (1.0 * r2).max(1.0 * 0.8),   // A=−1, ρ=0.61: 0.8
+            (1.0 * r1).max(1.0 * 1.2),   // A=−1, ρ=1.65: 1.6487 (unclipped)
+        ];
+        let hand = s.iter().sum::<f64>() / 4.0;
+        assert!((l - hand).abs() < 1e-6, "{l} vs {hand}");
+    }
+
+    #[test]
+    fn value_loss_on_hand_inputs() {
+        let v = t(&[1.0, 0.0, 2.0]);
+        let old = t(&[0.5, 0.5, 0.0]);
+        let ret = t(&[2.0, 0.0, 0.1]);
+        let clipped = value_loss(&v, &old, &ret, 0.2, true).double_value(&[]);
+        // v_clip = old + clip(v − old, ±0.2) = [0.7, 0.3, 0.2]
+        let hand = [
+            (1.0f64 - 2.0).powi(2).max((0.7f64 - 2.0).powi(2)),
+            0f64.max(0.3f64.powi(2)),
+            1.9f64.powi(2).max(0.1f64.powi(2)),
+        ];
+        let hand = hand.iter().sum::<f64>() / 3.0;
+        assert!((clipped - hand).abs() < 1e-6, "{clipped} vs {hand}");
+        let plain = value_loss(&v, &old, &ret, 0.2, false).double_value(&[]);
+        assert!((plain - (1.0 + 0.0 + 3.61) / 3.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn adaptive_lr_rule() {
+        let c = PpoConfig::default();
+        assert_eq!(adaptive_learning_rate(1e-3, 0.03, &c), 1e-3 / 1.5);
+        assert_eq!(adaptive_learning_rate(1e-3, 0.004, &c), 1e-3 * 1.5);
+        assert_eq!(adaptive_learning_rate(1e-3, 0.01, &c), 1e-3);
+        assert_eq!(
+            adaptive_learning_rate(1e-3, 0.0, &c),
+            1e-3,
+            "kl = 0 leaves lr unchanged"
+        );
+        assert_eq!(adaptive_learning_rate(1.2e-5, 1.0, &c), 1e-5, "floor");
+        assert_eq!(adaptive_learning_rate(9e-3, 1e-4, &c), 1e-2, "ceiling");
+        assert_eq!(
+            adaptive_learning_rate(1e-3, 0.02, &c),
+            1e-3,
+            "exactly 2·target is not 'too far'"
+        );
+    }
+}

@@ -1,0 +1,149 @@
+//! The learner must actually solve small continuous-control tasks within a fixed budget, well
+//! above what a random policy scores on the same task (measured here too).
+mod common;
+
+use learner::runner::evaluate;
+use learner::storage::{Rollout, RolloutSpec, StepData};
+use learner::tasks::{Pendulum, PointMass};
+use learner::{ModelDims, OnPolicyRunner, Ppo, VecEnv};
+use tch::{Device, Tensor};
+
+#[test]
+fn point_mass_reaches_the_goal() {
+    let mut eval_env = PointMass::new(64, 999);
+    let random = evaluate(&mut eval_env, None, 2, 5).unwrap();
+    let mut runner =
+        OnPolicyRunner::new(PointMass::new(64, 1), common::small_config(1), None).unwrap();
+    runner.learn(60, |_| {}).unwrap();
+    let trained = evaluate(&mut eval_env, Some(&runner.ppo.model.policy), 2, 5).unwrap();
+    eprintln!("point mass: random {random:.1}, trained {trained:.1}");
+    assert!(random < -45.0, "random policy unexpectedly good: {random}");
+    assert!(
+        trained > -15.0 && trained > random + 35.0,
+        "trained {trained} vs random {random}"
+    );
+}
+
+#[test]
+fn pendulum_swings_up() {
+    let mut eval_env = Pendulum::new(64, 999);
+    let random = evaluate(&mut eval_env, None, 1, 5).unwrap();
+    let mut runner =
+        OnPolicyRunner::new(Pendulum::new(256, 1), common::small_config(1), None).unwrap();
+    runner.learn(150, |_| {}).unwrap();
+    let trained = evaluate(&mut eval_env, Some(&runner.ppo.model.policy), 1, 5).unwrap();
+    eprintln!("pendulum: random {random:.1}, trained {trained:.1}");
+    assert!(
+        random < -1000.0,
+        "random policy unexpectedly good: {random}"
+    );
+    assert!(
+        trained > -400.0 && trained > random + 600.0,
+        "trained {trained} vs random {random}"
+    );
+}
+
+/// Actors in the distributed system act with a policy that may be an update behind. Simulate
+/// that: collect every rollout with the *previous* iteration's policy snapshot (serialised and
+/// reloaded, as it would travel to an actor) and fill the rollout through the public API.
+/// Because the ratio and the KL use the stored behaviour log-probs and mean/std, PPO still learns.
+#[test]
+fn learns_from_data_collected_by_a_lagging_policy() {
+    tch::set_num_threads(1);
+    let cfg = common::small_config(3);
+    let mut env = PointMass::new(64, 3);
+    let s = env.spec();
+    let dims = ModelDims {
+        obs_dim: s.obs_dim,
+        critic_obs_dim: s.critic_obs_dim,
+        action_dim: s.action_dim,
+    };
+    let mut ppo = Ppo::new(&cfg, dims).unwrap();
+    let spec = RolloutSpec {
+        num_steps: cfg.ppo.num_steps_per_env,
+        num_envs: s.num_envs,
+        obs_dim: s.obs_dim,
+        critic_obs_dim: s.critic_obs_dim,
+        action_dim: s.action_dim,
+    };
+    let mut rollout = Rollout::new(spec, Device::Cpu).unwrap();
+    let mut rng = learner::rng::stream(3, learner::rng::Stream::ActionNoise);
+    let snapshot = |ppo: &Ppo| {
+        let bytes = ppo.model.policy.to_safetensors_bytes(&[]).unwrap();
+        learner::Policy::from_safetensors_bytes(&bytes, Device::Cpu).unwrap()
+    };
+    let mut behaviour = snapshot(&ppo);
+    let mut o = env.reset();
+    let mut first_kl = None;
+    for it in 0..70 {
+        rollout.clear();
+        for t in 0..spec.num_steps {
+            let obs = Tensor::from_slice(&o.obs).view([64, 4]);
+            let out = behaviour.act_with_rng(&obs, &mut rng);
+            let step = env.step(&Vec::<f32>::try_from(out.actions.flatten(0, -1)).unwrap());
+            let flags = |v: &[bool]| {
+                Tensor::from_slice(&v.iter().map(|&b| b as u8 as f32).collect::<Vec<_>>())
+            };
+            rollout
+                .write_step(
+                    t,
+                    0,
+                    &StepData {
+                        obs,
+                        critic_obs: Tensor::from_slice(&o.critic_obs).view([64, 5]),
+                        actions: out.actions,
+                        log_prob: out.log_prob,
+                        action_mean: out.mean,
+                        action_std: out.std,
+                        reward: Tensor::from_slice(&step.reward),
+                        terminated: flags(&step.terminated),
+                        truncated: flags(&step.truncated),
+                        bootstrap_critic_obs: Some(
+                            Tensor::from_slice(&step.bootstrap_critic_obs).view([64, 5]),
+                        ),
+                    },
+                )
+                .unwrap();
+            o = learner::Observations {
+                obs: step.obs,
+                critic_obs: step.critic_obs,
+            };
+        }
+        rollout
+            .set_last_critic_obs(0, &Tensor::from_slice(&o.critic_obs).view([64, 5]))
+            .unwrap();
+        // The actor's snapshot lags one update: it gets the weights from before this update.
+        let lagged = snapshot(&ppo);
+        let stats = ppo.update(&rollout).unwrap();
+        if it == 1 {
+            first_kl = Some(stats.kl);
+        }
+        behaviour = lagged;
+    }
+    let mut eval_env = PointMass::new(64, 999);
+    let random = evaluate(&mut eval_env, None, 2, 5).unwrap();
+    let trained = evaluate(&mut eval_env, Some(&ppo.model.policy), 2, 5).unwrap();
+    eprintln!("lagged point mass: random {random:.1}, trained {trained:.1}, kl(it 1) {first_kl:?}");
+    assert!(
+        first_kl.unwrap() > 0.0,
+        "behaviour and current policy should differ when lagging"
+    );
+    assert!(
+        trained > -15.0 && trained > random + 35.0,
+        "trained {trained} vs random {random}"
+    );
+}
+
+/// With on-policy data, the first mini-batch sees ratio 1 and KL 0 against the behaviour policy.
+#[test]
+fn fresh_data_has_unit_ratio() {
+    tch::set_num_threads(1);
+    let mut cfg = common::small_config(5);
+    cfg.ppo.num_learning_epochs = 1;
+    cfg.ppo.num_mini_batches = 1;
+    let mut runner = OnPolicyRunner::new(PointMass::new(8, 5), cfg, None).unwrap();
+    let log = runner.iterate().unwrap();
+    assert_eq!(log.update.num_mini_batches, 1);
+    assert!(log.update.kl.abs() < 1e-6, "kl {}", log.update.kl);
+    assert_eq!(log.update.clip_fraction, 0.0);
+}
