@@ -10,7 +10,7 @@ cd "$(dirname "$0")/.."
 TORCH_VERSION=2.15.0
 PY=${PYTHON:-python3}
 # Python packages: torch for libtorch; the rest are test/benchmark peers.
-PY_PKGS=("torch==${TORCH_VERSION}" "numpy" "safetensors" "onnx" "onnxruntime")
+PY_PKGS=("torch==${TORCH_VERSION}" "numpy" "safetensors" "onnx" "onnxruntime" "tensorboard")
 
 if ! command -v cargo >/dev/null; then
   echo "setup: cargo not found; install a Rust toolchain (rustup) first" >&2

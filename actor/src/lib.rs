@@ -62,7 +62,7 @@ pub fn run(args: ActorArgs) -> Result<()> {
     let mut chunks_sent = 0u64;
     let mut failures = 0u32;
     loop {
-        let result = runtime.block_on(session(&args, &mut assets, &mut chunks_sent));
+        let result = runtime.block_on(session(&args, &mut assets, &mut chunks_sent, &mut failures));
         match result {
             Ok(SessionEnd::Done) => return Ok(()),
             Err(e) => {
@@ -79,6 +79,7 @@ async fn session(
     args: &ActorArgs,
     assets: &mut Option<(String, SimAssets)>,
     chunks_sent: &mut u64,
+    failures: &mut u32,
 ) -> Result<SessionEnd> {
     let cfg = ClientConfig::new(args.learner.clone()).with_token(args.token.clone());
     let mut client = wbc_net::connect(&cfg).await.context("connecting to the learner")?;
@@ -101,6 +102,8 @@ async fn session(
         .map_err(|e| anyhow!("{e}"))?;
     let (config, levels) = parse_run_config(&reg.run_config)?;
     tracing::info!(actor = reg.actor_id, envs = args.num_envs, seed_base = reg.seed_base, "registered");
+    // A learner that answered resets the reconnection backoff.
+    *failures = 0;
 
     // Environments: the shared assets are rebuilt only when the config changes.
     let hash = config.hash();
