@@ -260,6 +260,15 @@ fn bench(a: &Args, threads: usize) -> learner::Result<Value> {
             }
         }
     }
+    // Batched actor inference (what an actor process runs per step): 4096 × obs → actions.
+    let obs = Tensor::randn([4096, a.obs_dim as i64], (Kind::Float, ppo.model.device()));
+    let _ = ppo.model.policy.act_inference(&obs);
+    let t0 = Instant::now();
+    for _ in 0..20 {
+        let _ = ppo.model.policy.act_inference(&obs);
+    }
+    let act_inference_ms = t0.elapsed().as_secs_f64() * 1e3 / 20.0;
+
     let walls: Vec<f64> = runs.iter().map(|r| r.0).collect();
     let mean = |f: &dyn Fn(&UpdateTimings) -> f64| {
         runs.iter().map(|r| f(&r.1)).sum::<f64>() / runs.len() as f64
@@ -273,6 +282,7 @@ fn bench(a: &Args, threads: usize) -> learner::Result<Value> {
         "learn_s": walls,
         "learn_median_s": median(&walls),
         "learn_min_s": min(&walls),
+        "act_inference_4096_ms": act_inference_ms,
         "breakdown_mean_s": {
             "prepare (critic pass over batch, GAE, adv. norm)": mean(&|t| t.prepare_s),
             "gather (index_select minibatches)": mean(&|t| t.gather_s),

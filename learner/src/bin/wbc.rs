@@ -15,7 +15,10 @@ use learner::cluster::{robot_info, LearnerNode, Mode, RunConfig};
 use wbc_net::{ServerSecurity, Token, TokenSource};
 
 #[derive(Parser)]
-#[command(version, about = "Whole-body pose-tracking RL: learner, local cluster, export")]
+#[command(
+    version,
+    about = "Whole-body pose-tracking RL: learner, local cluster, export"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Cmd,
@@ -78,8 +81,10 @@ enum Cmd {
 
 fn load_config(a: &RunArgs) -> Result<RunConfig> {
     let mut c = match &a.config {
-        Some(p) => RunConfig::from_toml(&std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
-            .map_err(|e| anyhow!("{}: {e}", p.display()))?,
+        Some(p) => RunConfig::from_toml(
+            &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
+        )
+        .map_err(|e| anyhow!("{}: {e}", p.display()))?,
         None => RunConfig::embedded(),
     };
     if let Some(i) = a.iterations {
@@ -100,25 +105,54 @@ fn load_config(a: &RunArgs) -> Result<RunConfig> {
 }
 
 fn export(config: &RunConfig, robot: &sim_core::robot::Robot, out: &Path) -> Result<()> {
-    let mgr = CheckpointManager::new(config.cluster.run_dir.join("checkpoints"), config.train.runner.keep_last)?;
-    let (path, ckpt) = mgr.load_latest_valid(tch::Device::Cpu)?.ok_or_else(|| anyhow!("no valid checkpoint in {}", config.cluster.run_dir.display()))?;
+    let mgr = CheckpointManager::new(
+        config.cluster.run_dir.join("checkpoints"),
+        config.train.runner.keep_last,
+    )?;
+    let (path, ckpt) = mgr.load_latest_valid(tch::Device::Cpu)?.ok_or_else(|| {
+        anyhow!(
+            "no valid checkpoint in {}",
+            config.cluster.run_dir.display()
+        )
+    })?;
     let info = robot_info(config, robot);
     learner::export::export_checkpoint(&ckpt, &info, out)?;
-    eprintln!("exported {} (iteration {}) to {}", path.display(), ckpt.meta.iteration, out.display());
+    eprintln!(
+        "exported {} (iteration {}) to {}",
+        path.display(),
+        ckpt.meta.iteration,
+        out.display()
+    );
     Ok(())
 }
 
 /// Starts `n` actor processes (the `wbc-actor` binary next to this one).
-fn spawn_actors(n: usize, addr: std::net::SocketAddr, token: &str, envs: usize, threads: usize) -> Result<Vec<Child>> {
+fn spawn_actors(
+    n: usize,
+    addr: std::net::SocketAddr,
+    token: &str,
+    envs: usize,
+    threads: usize,
+) -> Result<Vec<Child>> {
     let exe = std::env::current_exe()?;
     let actor = exe.with_file_name("wbc-actor");
     if !actor.exists() {
-        return Err(anyhow!("{} not found: build the workspace (cargo build --release)", actor.display()));
+        return Err(anyhow!(
+            "{} not found: build the workspace (cargo build --release)",
+            actor.display()
+        ));
     }
     (0..n)
         .map(|i| {
             Command::new(&actor)
-                .args(["--learner", &format!("http://{addr}"), "--envs", &envs.to_string(), "--threads", &threads.to_string()])
+                .args([
+                    "--learner",
+                    &format!("http://{addr}"),
+                    "--envs",
+                    &envs.to_string(),
+                    "--threads",
+                    &threads.to_string(),
+                ])
                 .args(["--name", &format!("local-{i}"), "--token", "env:WBC_TOKEN"])
                 .env("WBC_TOKEN", token)
                 .spawn()
@@ -130,15 +164,23 @@ fn spawn_actors(n: usize, addr: std::net::SocketAddr, token: &str, envs: usize, 
 fn random_token() -> String {
     use rand::Rng;
     let mut rng = rand::rng();
-    (0..32).map(|_| format!("{:x}", rng.random_range(0..16u8))).collect()
+    (0..32)
+        .map(|_| format!("{:x}", rng.random_range(0..16u8)))
+        .collect()
 }
 
-fn train(config: RunConfig, security: ServerSecurity, local: Option<(usize, usize, String)>) -> Result<()> {
+fn train(
+    config: RunConfig,
+    security: ServerSecurity,
+    local: Option<(usize, usize, String)>,
+) -> Result<()> {
     std::fs::create_dir_all(&config.cluster.run_dir)?;
     std::fs::write(config.cluster.run_dir.join("config.toml"), config.to_toml())?;
     let mut node = LearnerNode::start(config.clone(), security).map_err(|e| anyhow!(e))?;
     let mut children = match &local {
-        Some((n, envs, token)) => spawn_actors(*n, node.addr, token, *envs, config.cluster.actor_threads)?,
+        Some((n, envs, token)) => {
+            spawn_actors(*n, node.addr, token, *envs, config.cluster.actor_threads)?
+        }
         None => Vec::new(),
     };
     eprintln!(
@@ -161,7 +203,9 @@ fn train(config: RunConfig, security: ServerSecurity, local: Option<(usize, usiz
 
 fn main() -> Result<()> {
     tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
         .with_writer(std::io::stderr)
         .init();
     match Cli::parse().command {
@@ -169,7 +213,12 @@ fn main() -> Result<()> {
             print!("{}", learner::cluster::DEFAULT_CONFIG);
             Ok(())
         }
-        Cmd::Train { run, local, actors, envs } => {
+        Cmd::Train {
+            run,
+            local,
+            actors,
+            envs,
+        } => {
             let config = load_config(&run)?;
             if local {
                 let token = random_token();
@@ -187,9 +236,18 @@ fn main() -> Result<()> {
         }
         Cmd::Learner { run, bind, token } => {
             let config = load_config(&run)?;
-            let token = token.map(|t| t.parse::<TokenSource>().map_err(|e| anyhow!("{e}")).and_then(|s| Token::load(&s).map_err(|e| anyhow!("{e}")))).transpose()?;
+            let token = token
+                .map(|t| {
+                    t.parse::<TokenSource>()
+                        .map_err(|e| anyhow!("{e}"))
+                        .and_then(|s| Token::load(&s).map_err(|e| anyhow!("{e}")))
+                })
+                .transpose()?;
             let security = ServerSecurity {
-                bind: bind.unwrap_or(config.cluster.bind.clone()).parse().context("learner bind address")?,
+                bind: bind
+                    .unwrap_or(config.cluster.bind.clone())
+                    .parse()
+                    .context("learner bind address")?,
                 token,
                 tls: None,
             };

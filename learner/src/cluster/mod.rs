@@ -39,15 +39,40 @@ pub fn dims_of(config: &RunConfig) -> Result<(Dims, sim_core::robot::Robot), Str
 /// The robot half of an exported policy's manifest: what a deployment must reproduce.
 pub fn robot_info(config: &RunConfig, robot: &sim_core::robot::Robot) -> RobotInfo {
     let layout = ObsLayout::policy(&config.sim.task.observations, robot.num_joints());
-    let name = |g: ObsGroup| serde_json::to_value(g).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default();
+    let name = |g: ObsGroup| {
+        serde_json::to_value(g)
+            .ok()
+            .and_then(|v| v.as_str().map(String::from))
+            .unwrap_or_default()
+    };
     let control_dt = config.sim.physics.dt * config.sim.physics.decimation as f64;
     let mut extra = std::collections::BTreeMap::new();
-    extra.insert("keypoint_cube_side".into(), serde_json::json!(config.sim.task.cube_side));
-    extra.insert("action_clip".into(), serde_json::json!(config.sim.task.action_clip));
-    extra.insert("effort_limit".into(), serde_json::json!(robot.joints.iter().map(|j| j.motor.effort_limit).collect::<Vec<_>>()));
+    extra.insert(
+        "keypoint_cube_side".into(),
+        serde_json::json!(config.sim.task.cube_side),
+    );
+    extra.insert(
+        "action_clip".into(),
+        serde_json::json!(config.sim.task.action_clip),
+    );
+    extra.insert(
+        "effort_limit".into(),
+        serde_json::json!(robot
+            .joints
+            .iter()
+            .map(|j| j.motor.effort_limit)
+            .collect::<Vec<_>>()),
+    );
     RobotInfo {
         robot: robot.config.name.clone(),
-        observation_layout: layout.groups.iter().map(|&(g, n)| ManifestGroup { name: name(g), size: n }).collect(),
+        observation_layout: layout
+            .groups
+            .iter()
+            .map(|&(g, n)| ManifestGroup {
+                name: name(g),
+                size: n,
+            })
+            .collect(),
         joint_names: robot.joints.iter().map(|j| j.name.clone()).collect(),
         default_joint_positions: robot.default_positions(),
         action_scale: vec![config.sim.task.action_scale],
@@ -94,13 +119,17 @@ impl LearnerNode {
             slots: Mutex::new(Default::default()),
         });
         let (tx, rx) = std::sync::mpsc::channel();
-        let trainer = Trainer::new(shared.clone(), rx, config.clone()).map_err(|e| e.to_string())?;
+        let trainer =
+            Trainer::new(shared.clone(), rx, config.clone()).map_err(|e| e.to_string())?;
         let runtime = tokio::runtime::Builder::new_multi_thread()
             .worker_threads(1)
             .enable_all()
             .build()
             .map_err(|e| e.to_string())?;
-        let service = LearnerService { shared: shared.clone(), chunks: tx };
+        let service = LearnerService {
+            shared: shared.clone(),
+            chunks: tx,
+        };
         let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
         let addr = runtime.block_on(async {
             let listener = tokio::net::TcpListener::bind(security.bind)
@@ -112,7 +141,9 @@ impl LearnerNode {
                 let stop = async {
                     let _ = stop_rx.await;
                 };
-                if let Err(e) = wbc_net::serve_with_listener(service, listener, &sec, &lim, stop).await {
+                if let Err(e) =
+                    wbc_net::serve_with_listener(service, listener, &sec, &lim, stop).await
+                {
                     tracing::error!(error = %e, "gRPC server stopped");
                 }
             });
@@ -120,8 +151,12 @@ impl LearnerNode {
         })?;
         if let Some(m) = &config.cluster.metrics_bind {
             let registry = trainer.metrics.clone();
-            let maddr: SocketAddr = m.parse().map_err(|e| format!("cluster.metrics_bind {m:?}: {e}"))?;
-            let bound = runtime.block_on(wbc_metrics::serve(registry, maddr)).map_err(|e| e.to_string())?;
+            let maddr: SocketAddr = m
+                .parse()
+                .map_err(|e| format!("cluster.metrics_bind {m:?}: {e}"))?;
+            let bound = runtime
+                .block_on(wbc_metrics::serve(registry, maddr))
+                .map_err(|e| e.to_string())?;
             tracing::info!(addr = %bound.0, "Prometheus metrics at /metrics");
         }
         tracing::info!(%addr, "learner listening");
@@ -136,8 +171,11 @@ impl LearnerNode {
     }
 
     pub fn shutdown(self) {
-        self.shared.shutdown.store(true, std::sync::atomic::Ordering::Relaxed);
+        self.shared
+            .shutdown
+            .store(true, std::sync::atomic::Ordering::Relaxed);
         let _ = self.stop.send(());
-        self.runtime.shutdown_timeout(std::time::Duration::from_secs(2));
+        self.runtime
+            .shutdown_timeout(std::time::Duration::from_secs(2));
     }
 }

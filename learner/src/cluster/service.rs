@@ -57,7 +57,9 @@ pub struct Slots {
 impl Slots {
     /// The lowest slot no live actor holds.
     fn free_slot(&self) -> usize {
-        (0..).find(|s| !self.by_actor.values().any(|v| v == s)).expect("slots are unbounded")
+        (0..)
+            .find(|s| !self.by_actor.values().any(|v| v == s))
+            .expect("slots are unbounded")
     }
 }
 
@@ -73,7 +75,10 @@ pub struct LearnerService {
 
 #[tonic::async_trait]
 impl wbc_net::wbc_proto::Learner for LearnerService {
-    async fn register(&self, req: Request<RegisterRequest>) -> Result<Response<RegisterReply>, Status> {
+    async fn register(
+        &self,
+        req: Request<RegisterRequest>,
+    ) -> Result<Response<RegisterReply>, Status> {
         let s = &self.shared;
         let req = req.into_inner();
         validate::validate_register(&req, &s.limits)?;
@@ -112,7 +117,10 @@ impl wbc_net::wbc_proto::Learner for LearnerService {
         }))
     }
 
-    async fn push_chunk(&self, req: Request<Streaming<ChunkPart>>) -> Result<Response<PushReply>, Status> {
+    async fn push_chunk(
+        &self,
+        req: Request<Streaming<ChunkPart>>,
+    ) -> Result<Response<PushReply>, Status> {
         let s = &self.shared;
         let window = VersionWindow {
             current: s.policy.version(),
@@ -156,13 +164,21 @@ impl wbc_net::wbc_proto::Learner for LearnerService {
 
     type WatchPolicyStream = PolicyStream;
 
-    async fn watch_policy(&self, req: Request<WatchRequest>) -> Result<Response<PolicyStream>, Status> {
+    async fn watch_policy(
+        &self,
+        req: Request<WatchRequest>,
+    ) -> Result<Response<PolicyStream>, Status> {
         let req = req.into_inner();
         self.shared.registry.touch(req.actor_id)?;
-        Ok(Response::new(self.shared.policy.subscribe(req.have_version)))
+        Ok(Response::new(
+            self.shared.policy.subscribe(req.have_version),
+        ))
     }
 
-    async fn heartbeat(&self, req: Request<HeartbeatRequest>) -> Result<Response<HeartbeatReply>, Status> {
+    async fn heartbeat(
+        &self,
+        req: Request<HeartbeatRequest>,
+    ) -> Result<Response<HeartbeatReply>, Status> {
         let s = &self.shared;
         let req = req.into_inner();
         validate::validate_heartbeat(&req, &s.limits)?;

@@ -55,13 +55,18 @@ fn encode(policy: &Policy, version: u64) -> Result<PolicyUpdate> {
     let mut host = Vec::with_capacity(named.len());
     for (name, t) in &named {
         let shape: Vec<usize> = t.size().iter().map(|&d| d as usize).collect();
-        let data = Vec::<f32>::try_from(t.to_device(Device::Cpu).to_kind(tch::Kind::Float).flatten(0, -1))?;
+        let data = Vec::<f32>::try_from(
+            t.to_device(Device::Cpu)
+                .to_kind(tch::Kind::Float)
+                .flatten(0, -1),
+        )?;
         host.push((name.clone(), shape, data));
     }
     let spec = serde_json::to_string(&policy.spec())?;
     Ok(wbc_net::encode_policy(
         version,
-        host.iter().map(|(n, s, d)| (n.as_str(), s.as_slice(), d.as_slice())),
+        host.iter()
+            .map(|(n, s, d)| (n.as_str(), s.as_slice(), d.as_slice())),
         spec,
     ))
 }
@@ -79,14 +84,16 @@ impl Trainer {
         };
         let mut ppo = Ppo::new(&config.train, dims)?;
         let run_dir = config.cluster.run_dir.clone();
-        let checkpoints = CheckpointManager::new(run_dir.join("checkpoints"), config.train.runner.keep_last)?;
+        let checkpoints =
+            CheckpointManager::new(run_dir.join("checkpoints"), config.train.runner.keep_last)?;
         let mut iteration = 0;
         let mut total_samples = 0;
         if let Some((path, ckpt)) = checkpoints.load_latest_valid(ppo.model.device())? {
             ppo.restore(&ckpt)?;
             iteration = ckpt.meta.iteration;
             total_samples = ckpt.meta.total_env_steps;
-            let slots: BTreeMap<usize, SlotState> = serde_json::from_slice(&ckpt.env_state).unwrap_or_default();
+            let slots: BTreeMap<usize, SlotState> =
+                serde_json::from_slice(&ckpt.env_state).unwrap_or_default();
             shared.slots.lock().expect("slots lock").state = slots;
             tracing::info!(path = %path.display(), iteration, "resumed from checkpoint");
         }
@@ -99,9 +106,21 @@ impl Trainer {
             }
         };
         let metrics = Registry::new();
-        metrics.describe("wbc_iteration", "completed training iterations", MetricKind::Gauge);
-        metrics.describe("wbc_samples_total", "transitions trained on", MetricKind::Counter);
-        metrics.describe("wbc_chunks_stale_total", "chunks dropped for an old policy version", MetricKind::Counter);
+        metrics.describe(
+            "wbc_iteration",
+            "completed training iterations",
+            MetricKind::Gauge,
+        );
+        metrics.describe(
+            "wbc_samples_total",
+            "transitions trained on",
+            MetricKind::Counter,
+        );
+        metrics.describe(
+            "wbc_chunks_stale_total",
+            "chunks dropped for an old policy version",
+            MetricKind::Counter,
+        );
         let progress = Progress::new(config.train.runner.max_iterations);
         let mut t = Self {
             shared,
@@ -137,7 +156,10 @@ impl Trainer {
         let v = self.version();
         match self.config.cluster.mode {
             Mode::Sync => chunk.policy_version == v,
-            Mode::Async => chunk.policy_version + self.config.cluster.max_policy_lag >= v && chunk.policy_version <= v,
+            Mode::Async => {
+                chunk.policy_version + self.config.cluster.max_policy_lag >= v
+                    && chunk.policy_version <= v
+            }
         }
     }
 
@@ -155,7 +177,9 @@ impl Trainer {
                     stale += 1;
                     continue;
                 }
-                if self.config.cluster.mode == Mode::Sync && chunks.iter().any(|k| k.actor_id == c.actor_id) {
+                if self.config.cluster.mode == Mode::Sync
+                    && chunks.iter().any(|k| k.actor_id == c.actor_id)
+                {
                     // A second chunk from one actor belongs to a later iteration.
                     self.backlog.push(c);
                     continue;
@@ -169,7 +193,9 @@ impl Trainer {
             let want: usize = live.iter().map(|a| a.num_envs as usize).sum();
             let all_in = !chunks.is_empty()
                 && match self.config.cluster.mode {
-                    Mode::Sync => live.iter().all(|a| chunks.iter().any(|c| c.actor_id == a.actor_id)),
+                    Mode::Sync => live
+                        .iter()
+                        .all(|a| chunks.iter().any(|c| c.actor_id == a.actor_id)),
                     Mode::Async => have >= want,
                 };
             if all_in {
@@ -177,7 +203,11 @@ impl Trainer {
             }
             if let Some(f) = first {
                 if f.elapsed() >= timeout {
-                    tracing::warn!(got = chunks.len(), live = live.len(), "straggler timeout: training on the chunks that arrived");
+                    tracing::warn!(
+                        got = chunks.len(),
+                        live = live.len(),
+                        "straggler timeout: training on the chunks that arrived"
+                    );
                     break;
                 }
             }
@@ -185,14 +215,25 @@ impl Trainer {
                 return Err(Error::Data("shutdown while waiting for data".into()));
             }
             // Drop actors that went silent, so a crashed one does not hold every iteration.
-            for gone in self.shared.registry.expire(Duration::from_secs_f64(self.config.cluster.actor_timeout_s)) {
+            for gone in self
+                .shared
+                .registry
+                .expire(Duration::from_secs_f64(self.config.cluster.actor_timeout_s))
+            {
                 tracing::warn!(actor = gone.actor_id, name = %gone.name, "actor timed out; dropped");
-                self.shared.slots.lock().expect("slots lock").by_actor.remove(&gone.actor_id);
+                self.shared
+                    .slots
+                    .lock()
+                    .expect("slots lock")
+                    .by_actor
+                    .remove(&gone.actor_id);
             }
             match self.rx.recv_timeout(Duration::from_millis(200)) {
                 Ok(c) => pending.push(c),
                 Err(RecvTimeoutError::Timeout) => {}
-                Err(RecvTimeoutError::Disconnected) => return Err(Error::Data("chunk channel closed".into())),
+                Err(RecvTimeoutError::Disconnected) => {
+                    return Err(Error::Data("chunk channel closed".into()))
+                }
             }
         }
         Ok((chunks, stale, start.elapsed().as_secs_f64()))
@@ -213,7 +254,11 @@ impl Trainer {
             let n = c.layout.num_envs;
             for t in 0..d.steps {
                 let v = c.step(t);
-                let boot = if v.truncated.iter().any(|&b| b) { c.dense_bootstrap_step(t) } else { Vec::new() };
+                let boot = if v.truncated.iter().any(|&b| b) {
+                    c.dense_bootstrap_step(t)
+                } else {
+                    Vec::new()
+                };
                 rollout.write_host_step(
                     t,
                     offset,
@@ -231,7 +276,8 @@ impl Trainer {
                     },
                 )?;
             }
-            let last = Tensor::from_slice(&c.last_critic_obs).view([n as i64, d.critic_obs_dim as i64]);
+            let last =
+                Tensor::from_slice(&c.last_critic_obs).view([n as i64, d.critic_obs_dim as i64]);
             rollout.set_last_critic_obs(offset, &last)?;
             offset += n;
         }
@@ -246,7 +292,9 @@ impl Trainer {
         let update = self.ppo.update(&rollout)?;
         let update_s = t.elapsed().as_secs_f64();
         self.iteration += 1;
-        self.shared.iteration.store(self.iteration, Ordering::Relaxed);
+        self.shared
+            .iteration
+            .store(self.iteration, Ordering::Relaxed);
         self.publish()?;
 
         // Env statistics and each slot's curriculum levels.
@@ -255,8 +303,16 @@ impl Trainer {
             let mut slots = self.shared.slots.lock().expect("slots lock");
             for c in &chunks {
                 stats.merge(&c.stats);
-                if let (Some(&slot), Some(levels)) = (slots.by_actor.get(&c.actor_id), c.stats.series.get("terrain_level")) {
-                    slots.state.insert(slot, SlotState { levels: levels.iter().map(|&l| l as u32).collect() });
+                if let (Some(&slot), Some(levels)) = (
+                    slots.by_actor.get(&c.actor_id),
+                    c.stats.series.get("terrain_level"),
+                ) {
+                    slots.state.insert(
+                        slot,
+                        SlotState {
+                            levels: levels.iter().map(|&l| l as u32).collect(),
+                        },
+                    );
                 }
             }
         }
@@ -287,7 +343,10 @@ impl Trainer {
             ("policy/action_std", update.mean_action_std),
             ("perf/wait_s", wait_s),
             ("perf/update_s", update_s),
-            ("perf/samples_per_s", samples as f64 / (wait_s + update_s).max(1e-9)),
+            (
+                "perf/samples_per_s",
+                samples as f64 / (wait_s + update_s).max(1e-9),
+            ),
             ("perf/actors", chunks.len() as f64),
         ] {
             report.stats.insert(k.into(), v);
@@ -307,14 +366,22 @@ impl Trainer {
             ev.add_scalars(step, &values);
             ev.add_scalar("perf/iteration", r.iteration as f64, step);
         }
-        self.metrics.gauge_set("wbc_iteration", &[], r.iteration as f64);
-        self.metrics.counter_add("wbc_samples_total", &[], r.samples as f64);
-        self.metrics.counter_add("wbc_chunks_stale_total", &[], stale as f64);
+        self.metrics
+            .gauge_set("wbc_iteration", &[], r.iteration as f64);
+        self.metrics
+            .counter_add("wbc_samples_total", &[], r.samples as f64);
+        self.metrics
+            .counter_add("wbc_chunks_stale_total", &[], stale as f64);
         for (k, v) in &r.stats {
             self.metrics.gauge_set(&format!("wbc_{k}"), &[], *v);
         }
         self.progress.tick(r.iteration);
-        let fmt = |k: &str, scale: f64, unit: &str| r.stats.get(k).map(|v| format!("{:.2}{unit}", v * scale)).unwrap_or_else(|| "--".into());
+        let fmt = |k: &str, scale: f64, unit: &str| {
+            r.stats
+                .get(k)
+                .map(|v| format!("{:.2}{unit}", v * scale))
+                .unwrap_or_else(|| "--".into())
+        };
         let line = self.progress.line(
             r.iteration,
             r.stats["perf/samples_per_s"],
