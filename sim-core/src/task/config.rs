@@ -169,6 +169,10 @@ pub struct RewardConfig {
     pub joint_acceleration: Term,
     pub action_rate: Term,
     pub joint_target_limits: Term,
+    /// Added once when an episode ends in failure (knee/base contact). Not in the paper
+    /// (weight 0 by default); without it, a policy whose per-step penalties outweigh its
+    /// rewards early in training learns to end episodes as fast as it can.
+    pub termination: Term,
     /// Multiply every term by the policy step (Isaac Lab / legged_gym convention), so weights
     /// are per second and returns do not depend on the control rate.
     pub scale_by_dt: bool,
@@ -187,6 +191,7 @@ impl Default for RewardConfig {
             joint_acceleration: Term::new(-3e-6, 0.0),
             action_rate: Term::new(-5e-2, 0.0),
             joint_target_limits: Term::new(-1.3, 0.0),
+            termination: Term::new(0.0, 0.0),
             scale_by_dt: true,
         }
     }

@@ -604,6 +604,17 @@ fn step_env(
     task.step += 1;
     let s = sim.state();
 
+    let end = if report.failed {
+        Some(EpisodeEnd::PhysicsFailure)
+    } else if s.knee_contact {
+        Some(EpisodeEnd::KneeContact)
+    } else if s.base_contact {
+        Some(EpisodeEnd::BaseContact)
+    } else if task.step >= d.episode_steps {
+        Some(EpisodeEnd::TimeOut)
+    } else {
+        None
+    };
     let ee = ee_pose(ctx, sim);
     let ee_kp = keypoints(&ee, d.side);
     let dist = distances(&ee_kp, &task.target_kp);
@@ -631,6 +642,7 @@ fn step_env(
         action_prev: &task.prev_action,
         targets: &task.targets,
         limits: &d.limits,
+        terminated: matches!(end, Some(e) if e != EpisodeEnd::TimeOut),
     };
     let total = rewards::compute(
         &c.rewards,
@@ -665,17 +677,6 @@ fn step_env(
         }
     }
 
-    let end = if report.failed {
-        Some(EpisodeEnd::PhysicsFailure)
-    } else if s.knee_contact {
-        Some(EpisodeEnd::KneeContact)
-    } else if s.base_contact {
-        Some(EpisodeEnd::BaseContact)
-    } else if task.step >= d.episode_steps {
-        Some(EpisodeEnd::TimeOut)
-    } else {
-        None
-    };
     *terminated = matches!(end, Some(e) if e != EpisodeEnd::TimeOut) as u8;
     *truncated = (end == Some(EpisodeEnd::TimeOut)) as u8;
 

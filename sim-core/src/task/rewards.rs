@@ -4,7 +4,7 @@
 use super::config::{RewardConfig, TrackingKernel};
 
 /// The terms in logging order.
-pub const TERM_NAMES: [&str; 8] = [
+pub const TERM_NAMES: [&str; 9] = [
     "tracking",
     "progress",
     "feet_contact_force",
@@ -13,6 +13,7 @@ pub const TERM_NAMES: [&str; 8] = [
     "joint_acceleration",
     "action_rate",
     "joint_target_limits",
+    "termination",
 ];
 pub const NUM_TERMS: usize = TERM_NAMES.len();
 
@@ -88,6 +89,8 @@ pub struct StepMeasures<'a> {
     pub action_prev: &'a [f64],
     pub targets: &'a [f64],
     pub limits: &'a [(f64, f64)],
+    /// The step ended the episode in failure (knee/base contact), not by time-out.
+    pub terminated: bool,
 }
 
 /// Weighted terms (already multiplied by dt when `scale_by_dt`) into `out`; returns the total.
@@ -119,6 +122,7 @@ pub fn compute(
         sum_sq(acc),
         sum_sq(m.action.iter().zip(m.action_prev).map(|(a, b)| a - b)),
         target_limit_violation(m.targets, m.limits),
+        m.terminated as u8 as f64,
     ];
     let weights = [
         c.tracking.weight,
@@ -129,11 +133,14 @@ pub fn compute(
         c.joint_acceleration.weight,
         c.action_rate.weight,
         c.joint_target_limits.weight,
+        c.termination.weight,
     ];
     let scale = if c.scale_by_dt { dt } else { 1.0 };
     let mut total = 0.0;
     for k in 0..NUM_TERMS {
-        out[k] = raw[k] * weights[k] * scale;
+        // The termination term is a one-off event, so it is not a rate: never scaled by dt.
+        let s = if k == NUM_TERMS - 1 { 1.0 } else { scale };
+        out[k] = raw[k] * weights[k] * s;
         total += out[k];
     }
     total
@@ -213,6 +220,7 @@ mod tests {
             action_prev: &z,
             targets: &z,
             limits: &[(-1.0, 1.0); 18],
+            terminated: true,
         };
         let mut out = [0.0; NUM_TERMS];
         let total = compute(&c, &m, &mut best, 2.0, 0.02, &mut out);
@@ -221,5 +229,10 @@ mod tests {
         assert!((out[3] - 0.4 * 12.0 * 0.02).abs() < 1e-12);
         assert!((out[4] - (-3e-5) * 18.0 * 100.0 * 0.02).abs() < 1e-12);
         assert!((total - out.iter().sum::<f64>()).abs() < 1e-12);
+        // The paper has no termination penalty: its default weight is 0, and it is per event.
+        assert_eq!(out[8], 0.0);
+        let c = RewardConfig { termination: crate::task::config::Term { weight: -10.0, sigma: 0.0 }, ..RewardConfig::default() };
+        compute(&c, &m, &mut best, 2.0, 0.02, &mut out);
+        assert_eq!(out[8], -10.0);
     }
 }
