@@ -236,6 +236,17 @@ impl<E: VecEnv> OnPolicyRunner<E> {
         Ok(())
     }
 
+    /// Runs until `runner.max_iterations` iterations are complete (counting iterations restored
+    /// from a checkpoint), so "resume, then train" finishes the planned run.
+    pub fn train(&mut self, on_iteration: impl FnMut(&IterationLog)) -> Result<()> {
+        let remaining = self
+            .config
+            .runner
+            .max_iterations
+            .saturating_sub(self.iteration);
+        self.learn(remaining, on_iteration)
+    }
+
     /// Snapshot of everything the next iteration depends on.
     pub fn checkpoint(&self) -> Result<Checkpoint> {
         let mut c = self.ppo.checkpoint(&self.config, self.iteration)?;

@@ -65,7 +65,9 @@ fn two_n_iterations_equal_n_plus_resume_plus_n_bitwise() {
     );
     assert_eq!(resumed.iteration, N);
     assert_eq!(resumed.ppo.learning_rate, lr_at_n);
-    resumed.learn(N, |_| {}).unwrap();
+    // `train` runs up to runner.max_iterations, counting the restored iterations.
+    resumed.config.runner.max_iterations = 2 * N;
+    resumed.train(|_| {}).unwrap();
 
     assert_same_learner(&straight, &resumed);
     // Sanity: the run moved the weights and the schedule changed the learning rate.
