@@ -37,6 +37,12 @@ if [ ${#missing[@]} -gt 0 ]; then
   .venv/bin/pip install --quiet --disable-pip-version-check "${missing[@]}"
 fi
 
+# Plots use DejaVu Sans for their text (without it they are drawn without labels).
+if [ ! -f /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ] && command -v apt-get >/dev/null && [ "$(id -u)" = 0 ]; then
+  echo "setup: installing fonts-dejavu-core (plot labels)"
+  (apt-get update -qq && apt-get install -y -qq fonts-dejavu-core) >/dev/null 2>&1 || echo "setup: could not install fonts-dejavu-core; plots will have no text"
+fi
+
 torch_dir=$(.venv/bin/python -c "import torch, os; print(os.path.dirname(torch.__file__))")
 ln -sfn "$torch_dir" .libtorch
 echo "setup: libtorch at .libtorch -> $torch_dir"

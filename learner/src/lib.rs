@@ -17,6 +17,7 @@ pub mod cluster;
 pub mod config;
 pub mod env;
 pub mod error;
+pub mod eval;
 pub mod export;
 pub mod model;
 pub mod onnx;

@@ -1,0 +1,389 @@
+//! The written results: `results.json` (every summary), `results.md` (a Table-I-like table and
+//! per-terrain tables) and `commands.csv` (one row per scored command, for custom plots).
+//! Nothing time- or machine-dependent goes into these files, so the same inputs and seed give
+//! byte-identical files.
+
+use std::fmt::Write as _;
+
+use serde::Serialize;
+use sim_core::eval::{summarize, Summary};
+
+use super::protocol::{groups, ControllerKind, EvalRun, MassSpec, Setup};
+
+/// The paper's Table I figure we compare against: the policy at the training payload range.
+pub const PAPER_MASS: &str = "0-2";
+pub const PAPER_POS_CM: f64 = 0.83;
+pub const PAPER_ORI_DEG: f64 = 3.45;
+pub const PAPER_SOURCE: &str = "Portela et al., ICRA 2025, Table I (0-2 kg payload)";
+
+#[derive(Clone, Debug, Serialize)]
+pub struct ProtocolInfo {
+    pub commands: usize,
+    pub seed: u64,
+    /// Envs run in parallel per set-up (the grid rounds up to a multiple of its cells).
+    pub envs: Vec<(String, usize)>,
+    pub masses: Vec<String>,
+    pub terrains: Vec<String>,
+    pub levels: usize,
+    pub controllers: Vec<String>,
+    pub command_period_s: f64,
+    pub tracking_window_s: f64,
+    pub randomization: String,
+    pub observation_noise: bool,
+    pub curriculum: bool,
+    /// `RunConfig::hash` of the run config the evaluation was built from.
+    pub run_config_hash: String,
+}
+
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct PolicyInfo {
+    /// `bundle`, `checkpoint` or `none` (baselines only).
+    pub kind: String,
+    pub path: String,
+    pub iteration: Option<u64>,
+    pub training_config_hash: Option<String>,
+    pub obs_dim: Option<usize>,
+    pub hidden_dims: Option<Vec<usize>>,
+    pub action_dim: Option<usize>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Row {
+    pub controller: ControllerKind,
+    /// `"0-2"` (uniform per episode) or `"2.5"` (fixed) [kg].
+    pub mass: String,
+    pub mass_range_kg: [f64; 2],
+    pub terrain: String,
+    /// `null`: every level of the terrain.
+    pub level: Option<usize>,
+    #[serde(flatten)]
+    pub summary: Summary,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct PaperRef {
+    pub mass: &'static str,
+    pub pos_mean_cm: f64,
+    pub ori_mean_deg: f64,
+    pub source: &'static str,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Results {
+    pub protocol: ProtocolInfo,
+    pub policy: PolicyInfo,
+    pub paper: PaperRef,
+    pub results: Vec<Row>,
+}
+
+pub fn rows(runs: &[EvalRun]) -> Vec<Row> {
+    let mut v = Vec::new();
+    for r in runs {
+        for g in groups(r) {
+            v.push(Row {
+                controller: r.controller,
+                mass: r.mass.to_string(),
+                mass_range_kg: r.mass.range(),
+                terrain: g.terrain,
+                level: g.level,
+                summary: summarize(&g.records),
+            });
+        }
+    }
+    v
+}
+
+pub fn results(protocol: ProtocolInfo, policy: PolicyInfo, runs: &[EvalRun]) -> Results {
+    Results {
+        protocol,
+        policy,
+        paper: PaperRef {
+            mass: PAPER_MASS,
+            pos_mean_cm: PAPER_POS_CM,
+            ori_mean_deg: PAPER_ORI_DEG,
+            source: PAPER_SOURCE,
+        },
+        results: rows(runs),
+    }
+}
+
+/// One row per command: controller, mass, terrain, level, command index, errors (empty when
+/// the command failed), the added mass of its episode.
+pub fn commands_csv(runs: &[EvalRun]) -> String {
+    let mut s =
+        String::from("controller,mass,terrain,level,command,pos_cm,ori_deg,added_mass_kg\n");
+    for r in runs {
+        for rec in &r.records {
+            let (terrain, level) = match &r.setup {
+                Setup::Flat => ("flat".to_string(), String::new()),
+                s @ Setup::Grid { .. } => (s.kind_of(rec.col).name().into(), rec.level.to_string()),
+            };
+            let (p, o) = match rec.errors {
+                Some((p, o)) => (format!("{:.4}", p * 100.0), format!("{o:.4}")),
+                None => (String::new(), String::new()),
+            };
+            let _ = writeln!(
+                s,
+                "{},{},{terrain},{level},{},{p},{o},{:.4}",
+                r.controller.name(),
+                r.mass,
+                rec.id.map(|i| i.to_string()).unwrap_or_default(),
+                rec.added_mass
+            );
+        }
+    }
+    s
+}
+
+fn num(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v:.2}")
+    } else {
+        "—".into()
+    }
+}
+
+fn mass_label(m: &str) -> String {
+    match MassSpec::parse(m) {
+        Ok(MassSpec::Uniform(lo, hi)) => format!("{lo}–{hi} (uniform)"),
+        _ => m.to_string(),
+    }
+}
+
+/// `0–2 kg (uniform)`, `2.5 kg`.
+fn mass_label_kg(m: &str) -> String {
+    match MassSpec::parse(m) {
+        Ok(MassSpec::Uniform(lo, hi)) => format!("{lo}–{hi} kg (uniform)"),
+        _ => format!("{m} kg"),
+    }
+}
+
+fn find<'a>(
+    rows: &'a [Row],
+    c: ControllerKind,
+    mass: &str,
+    terrain: &str,
+    level: Option<usize>,
+) -> Option<&'a Row> {
+    rows.iter()
+        .find(|r| r.controller == c && r.mass == mass && r.terrain == terrain && r.level == level)
+}
+
+fn failed(s: &Summary) -> String {
+    format!("{}/{}", s.failed, s.commands)
+}
+
+/// `results.md`.
+pub fn markdown(res: &Results) -> String {
+    let p = &res.protocol;
+    let rows = &res.results;
+    let has = |c: ControllerKind| p.controllers.iter().any(|n| n == c.name());
+    let mut s = String::new();
+    let _ = writeln!(s, "# wbc-eval results\n");
+    let source = match res.policy.kind.as_str() {
+        "none" => "none (baselines only)".to_string(),
+        k => format!(
+            "{k} `{}`{}{}",
+            res.policy.path,
+            res.policy
+                .iteration
+                .map(|i| format!(", iteration {i}"))
+                .unwrap_or_default(),
+            res.policy
+                .hidden_dims
+                .as_ref()
+                .map(|h| format!(", actor MLP {h:?}"))
+                .unwrap_or_default()
+        ),
+    };
+    let _ = writeln!(s, "- Policy: {source}");
+    let _ = writeln!(
+        s,
+        "- Protocol: {} commands (seed {}), each scored by its mean position and orientation error \
+         over the last {} s of its {} s; randomization {}; observation noise {}; curriculum {}.",
+        p.commands,
+        p.seed,
+        p.tracking_window_s,
+        p.command_period_s,
+        p.randomization,
+        if p.observation_noise { "on" } else { "off" },
+        if p.curriculum { "on" } else { "off" },
+    );
+    let _ = writeln!(
+        s,
+        "- Envs: {}; run config `{}`.",
+        p.envs
+            .iter()
+            .map(|(n, e)| format!("{e} on {n}"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        p.run_config_hash
+    );
+    let _ = writeln!(
+        s,
+        "- Failed: commands whose episode ended (knee or base contact, physics failure) before \
+         their window closed; they are excluded from the error statistics.\n"
+    );
+
+    let masses = &p.masses;
+    if p.terrains.iter().any(|t| t == "flat") {
+        let _ = writeln!(
+            s,
+            "## Table I: end-effector tracking error vs payload, flat terrain\n"
+        );
+        let mut head = vec!["payload [kg]".to_string()];
+        if has(ControllerKind::Policy) {
+            head.push("policy pos [cm] mean / median / p90".into());
+            head.push("policy ori [°] mean / median / p90".into());
+            head.push("policy failed".into());
+        }
+        if has(ControllerKind::ArmIk) {
+            head.push("IK baseline pos [cm] / ori [°] (failed)".into());
+        }
+        if has(ControllerKind::Zero) {
+            head.push("zero action pos [cm] / ori [°] (failed)".into());
+        }
+        head.push("paper pos [cm] / ori [°]".into());
+        let _ = writeln!(s, "| {} |", head.join(" | "));
+        let _ = writeln!(s, "|{}", "---|".repeat(head.len()));
+        for m in masses {
+            let mut cells = vec![mass_label(m)];
+            if has(ControllerKind::Policy) {
+                match find(rows, ControllerKind::Policy, m, "flat", None) {
+                    Some(r) => {
+                        let q = &r.summary;
+                        cells.push(format!(
+                            "{} / {} / {}",
+                            num(q.pos_mean_cm),
+                            num(q.pos_median_cm),
+                            num(q.pos_p90_cm)
+                        ));
+                        cells.push(format!(
+                            "{} / {} / {}",
+                            num(q.ori_mean_deg),
+                            num(q.ori_median_deg),
+                            num(q.ori_p90_deg)
+                        ));
+                        cells.push(failed(q));
+                    }
+                    None => cells.extend(["—".into(), "—".into(), "—".into()]),
+                }
+            }
+            for c in [ControllerKind::ArmIk, ControllerKind::Zero] {
+                if has(c) {
+                    cells.push(match find(rows, c, m, "flat", None) {
+                        Some(r) => format!(
+                            "{} / {} ({})",
+                            num(r.summary.pos_mean_cm),
+                            num(r.summary.ori_mean_deg),
+                            failed(&r.summary)
+                        ),
+                        None => "—".into(),
+                    });
+                }
+            }
+            cells.push(if m == PAPER_MASS {
+                format!("{PAPER_POS_CM} / {PAPER_ORI_DEG}")
+            } else {
+                "—".into()
+            });
+            let _ = writeln!(s, "| {} |", cells.join(" | "));
+        }
+        let _ = writeln!(
+            s,
+            "\nThe paper's figure ({PAPER_SOURCE}) is the policy's mean error; its other rows are \
+             not reproduced here.\n"
+        );
+    }
+
+    let grid_terrains: Vec<&String> = p.terrains.iter().filter(|t| *t != "flat").collect();
+    if !grid_terrains.is_empty() {
+        let ctrls: Vec<ControllerKind> = [
+            ControllerKind::Policy,
+            ControllerKind::ArmIk,
+            ControllerKind::Zero,
+        ]
+        .into_iter()
+        .filter(|&c| has(c))
+        .collect();
+        let _ = writeln!(
+            s,
+            "## Per terrain kind (all {} levels), mean pos [cm] / ori [°] (failed)\n",
+            p.levels
+        );
+        for m in masses {
+            let _ = writeln!(s, "### payload {}\n", mass_label_kg(m));
+            let _ = writeln!(
+                s,
+                "| terrain | {} |",
+                ctrls
+                    .iter()
+                    .map(|c| c.title())
+                    .collect::<Vec<_>>()
+                    .join(" | ")
+            );
+            let _ = writeln!(s, "|---|{}", "---|".repeat(ctrls.len()));
+            for t in &grid_terrains {
+                let cells: Vec<String> = ctrls
+                    .iter()
+                    .map(|&c| match find(rows, c, m, t, None) {
+                        Some(r) => format!(
+                            "{} / {} ({})",
+                            num(r.summary.pos_mean_cm),
+                            num(r.summary.ori_mean_deg),
+                            failed(&r.summary)
+                        ),
+                        None => "—".into(),
+                    })
+                    .collect();
+                let _ = writeln!(s, "| {t} | {} |", cells.join(" | "));
+            }
+            let _ = writeln!(s);
+        }
+        let m = &masses[0];
+        for &c in &ctrls {
+            let _ = writeln!(
+                s,
+                "### {} per level, payload {}: mean pos [cm] / ori [°] (failed)\n",
+                c.title(),
+                mass_label_kg(m)
+            );
+            let _ = writeln!(
+                s,
+                "| terrain | {} |",
+                (0..p.levels)
+                    .map(|l| format!("level {l}"))
+                    .collect::<Vec<_>>()
+                    .join(" | ")
+            );
+            let _ = writeln!(s, "|---|{}", "---|".repeat(p.levels));
+            for t in &grid_terrains {
+                let cells: Vec<String> = (0..p.levels)
+                    .map(|l| match find(rows, c, m, t, Some(l)) {
+                        Some(r) if r.summary.commands > 0 => format!(
+                            "{} / {} ({})",
+                            num(r.summary.pos_mean_cm),
+                            num(r.summary.ori_mean_deg),
+                            failed(&r.summary)
+                        ),
+                        _ => "—".into(),
+                    })
+                    .collect();
+                let _ = writeln!(s, "| {t} | {} |", cells.join(" | "));
+            }
+            let _ = writeln!(s);
+        }
+        let _ = writeln!(
+            s,
+            "Evaluation commands are used as drawn (the env applies no terrain-clearance \
+             resampling to queued commands), so on rough terrain some targets may lie close to or \
+             below the ground.\n"
+        );
+    }
+    let _ = writeln!(
+        s,
+        "Figures: `error_distribution.png`, `error_vs_mass.png` (and `training_curves.png` with \
+         --run-dir). Every summary: `results.json`; every command: `commands.csv`."
+    );
+    s
+}

@@ -1,0 +1,268 @@
+//! `wbc-eval` end to end on a random-weight policy (built in-process, exported as a bundle and
+//! saved as a checkpoint): every output is written, every controller × payload gets its 8
+//! commands, the same seed gives byte-identical results.json, the bundle and the checkpoint of
+//! the same weights give the same numbers, and the IK baseline beats the zero action on flat
+//! ground.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use learner::checkpoint::CheckpointManager;
+use learner::cluster::{dims_of, robot_info, RunConfig};
+use learner::{ModelDims, Ppo};
+use serde_json::Value;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("wbc-eval-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A run directory with a checkpoint of random weights, its config.toml and a TensorBoard
+/// file, plus the same weights exported as a bundle in RUN/export.
+fn fake_run(dir: &Path) -> RunConfig {
+    let text = std::fs::read_to_string(root().join("configs/smoke.toml")).unwrap();
+    let config = RunConfig::from_toml(&text).unwrap();
+    let (dims, robot) = dims_of(&config).unwrap();
+    let ppo = Ppo::new(
+        &config.train,
+        ModelDims {
+            obs_dim: dims.obs_dim,
+            critic_obs_dim: dims.critic_obs_dim,
+            action_dim: dims.action_dim,
+        },
+    )
+    .unwrap();
+    let ckpt = ppo.checkpoint(&config.train, 5).unwrap();
+    CheckpointManager::new(dir.join("checkpoints"), 2)
+        .unwrap()
+        .save(&ckpt)
+        .unwrap();
+    std::fs::write(dir.join("config.toml"), config.to_toml()).unwrap();
+    learner::export::export_checkpoint(&ckpt, &robot_info(&config, &robot), &dir.join("export"))
+        .unwrap();
+    let mut w = wbc_metrics::EventWriter::create(&dir.join("tb")).unwrap();
+    for i in 1..=5i64 {
+        w.add_scalars(
+            i * 192,
+            &[
+                ("command/pos_error_m", 0.5 / i as f64),
+                ("command/ori_error_deg", 90.0 / i as f64),
+                ("episode/return", i as f64),
+                ("curriculum/level", 0.2 * i as f64),
+            ],
+        );
+    }
+    w.flush().unwrap();
+    config
+}
+
+fn eval(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_wbc-eval"))
+        .args(args)
+        .arg("--quiet")
+        .current_dir(root())
+        .output()
+        .expect("wbc-eval runs")
+}
+
+fn ok(args: &[&str]) {
+    let out = eval(args);
+    assert!(
+        out.status.success(),
+        "wbc-eval {args:?} failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn json(path: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+fn row<'a>(res: &'a Value, controller: &str, mass: &str) -> &'a Value {
+    res["results"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["controller"] == controller && r["mass"] == mass && r["terrain"] == "flat")
+        .unwrap_or_else(|| panic!("no row for {controller} {mass}"))
+}
+
+fn is_png(p: &Path) {
+    let b = std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    assert!(
+        b.len() > 10_000,
+        "{} is only {} bytes",
+        p.display(),
+        b.len()
+    );
+    assert_eq!(&b[..8], b"\x89PNG\r\n\x1a\n", "{}", p.display());
+}
+
+#[test]
+fn wbc_eval_writes_every_output_deterministically() {
+    let dir = tmp("cli");
+    let run = dir.join("run");
+    fake_run(&run);
+    let bundle = run.join("export");
+    let (a, b, c) = (dir.join("a"), dir.join("b"), dir.join("c"));
+    let common = |out: &Path| -> Vec<String> {
+        [
+            "--config",
+            "configs/smoke.toml",
+            "--commands",
+            "8",
+            "--envs",
+            "4",
+            "--seed",
+            "3",
+            "--baselines",
+            "--out",
+            out.to_str().unwrap(),
+        ]
+        .map(String::from)
+        .to_vec()
+    };
+    let with_policy = |out: &Path| {
+        let mut v = vec!["--policy".to_string(), bundle.display().to_string()];
+        v.extend(common(out));
+        v
+    };
+    let run_args = |v: Vec<String>| ok(&v.iter().map(String::as_str).collect::<Vec<_>>());
+
+    run_args(with_policy(&a));
+    let res = json(&a.join("results.json"));
+    let masses = ["0-2", "2.5", "3", "3.5", "4", "4.5"];
+    for ctrl in ["policy", "arm_ik", "zero"] {
+        for m in masses {
+            let r = row(&res, ctrl, m);
+            assert_eq!(r["commands"], 8, "{ctrl} {m}: {r}");
+            assert!(r["failed"].as_u64().unwrap() <= 8);
+        }
+    }
+    assert_eq!(res["results"].as_array().unwrap().len(), 18);
+    assert_eq!(res["policy"]["kind"], "bundle");
+    // The IK baseline tracks better than standing still (as sim-core's test shows).
+    let (ik, zero) = (row(&res, "arm_ik", "0-2"), row(&res, "zero", "0-2"));
+    assert!(
+        ik["pos_mean_cm"].as_f64().unwrap() < zero["pos_mean_cm"].as_f64().unwrap(),
+        "IK {ik} vs zero {zero}"
+    );
+    let md = std::fs::read_to_string(a.join("results.md")).unwrap();
+    assert!(md.contains("## Table I"), "{md}");
+    assert!(
+        md.contains("| 0–2 (uniform) |") && md.contains("| 4.5 |"),
+        "{md}"
+    );
+    assert!(md.contains("0.83 / 3.45"), "{md}");
+    let csv = std::fs::read_to_string(a.join("commands.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 18 * 8);
+    is_png(&a.join("error_distribution.png"));
+    is_png(&a.join("error_vs_mass.png"));
+
+    // Same seed, same everything: byte-identical results (extra outputs change nothing).
+    let mut v = with_policy(&b);
+    v.extend(["--record", "1", "--run-dir", run.to_str().unwrap()].map(String::from));
+    run_args(v);
+    assert_eq!(
+        std::fs::read(a.join("results.json")).unwrap(),
+        std::fs::read(b.join("results.json")).unwrap(),
+        "results.json differs between two runs with the same seed"
+    );
+    is_png(&b.join("training_curves.png"));
+    let html = std::fs::read_to_string(b.join("episodes.html")).unwrap();
+    assert!(!html.contains("https://") && !html.contains("http://"));
+    let start = html
+        .find(r#"<script id="data" type="application/json">"#)
+        .unwrap();
+    let body = &html[start..];
+    let body = &body[body.find('>').unwrap() + 1..body.find("</script>").unwrap()];
+    let page: Value = serde_json::from_str(&body.replace("<\\/", "</")).unwrap();
+    let eps = page["episodes"].as_array().unwrap();
+    assert_eq!(eps.len(), 3, "one episode per controller");
+    let nb = page["bodies"].as_array().unwrap().len();
+    assert!(nb > 10);
+    for e in eps {
+        let frames = e["t"].as_array().unwrap().len();
+        assert!(frames >= 100, "{frames} frames");
+        assert_eq!(e["poses"][0].as_array().unwrap().len(), nb * 7);
+        assert_eq!(e["commands"].as_array().unwrap().len(), 3);
+    }
+
+    // The checkpoint of the same weights (config and curves found in the run directory).
+    let v = vec![
+        "--checkpoint".to_string(),
+        run.display().to_string(),
+        "--commands".into(),
+        "8".into(),
+        "--envs".into(),
+        "4".into(),
+        "--seed".into(),
+        "3".into(),
+        "--masses".into(),
+        "0-2".into(),
+        "--out".into(),
+        c.display().to_string(),
+    ];
+    run_args(v);
+    let rc = json(&c.join("results.json"));
+    assert_eq!(rc["policy"]["kind"], "checkpoint");
+    assert_eq!(rc["policy"]["iteration"], 5);
+    assert_eq!(rc["results"].as_array().unwrap().len(), 1);
+    assert_eq!(rc["results"][0], *row(&res, "policy", "0-2"));
+    is_png(&c.join("training_curves.png"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn wbc_eval_refuses_bad_inputs_clearly() {
+    let out = eval(&["--commands", "8"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("nothing to evaluate"));
+
+    let out = eval(&["--baselines", "--masses", "2-1"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--masses"));
+
+    let out = eval(&["--baselines", "--terrains", "lava"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown terrain"));
+
+    // A policy whose observation size does not match the config's.
+    let dir = tmp("bad");
+    let ac = learner::ActorCritic::new(
+        &learner::ModelConfig {
+            actor_hidden_dims: vec![8],
+            critic_hidden_dims: vec![8],
+            ..Default::default()
+        },
+        ModelDims {
+            obs_dim: 50,
+            critic_obs_dim: 50,
+            action_dim: 18,
+        },
+        tch::Device::Cpu,
+        0,
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("policy.safetensors"),
+        ac.policy.to_safetensors_bytes(&[]).unwrap(),
+    )
+    .unwrap();
+    let out = eval(&[
+        "--policy",
+        dir.to_str().unwrap(),
+        "--config",
+        "configs/smoke.toml",
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("takes 50 observations"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
