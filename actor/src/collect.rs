@@ -31,7 +31,12 @@ impl Collector {
     }
 
     /// Collects one chunk with `policy` (version `version`).
-    pub fn collect(&mut self, env: &mut PoseTrackingEnv, policy: &Policy, version: u64) -> Result<Chunk> {
+    pub fn collect(
+        &mut self,
+        env: &mut PoseTrackingEnv,
+        policy: &Policy,
+        version: u64,
+    ) -> Result<Chunk> {
         let l = self.layout;
         let (n, od, cd, ad) = (l.num_envs, l.obs_dim, l.critic_obs_dim, l.action_dim);
         let c = &mut self.chunk;
@@ -40,7 +45,8 @@ impl Collector {
         c.policy_version = version;
         c.bootstrap_critic_obs.clear();
         c.stats = EpisodeStats::default();
-        c.action_std = ActionStd::Shared(Vec::<f32>::try_from(policy.std().to_device(Device::Cpu))?);
+        c.action_std =
+            ActionStd::Shared(Vec::<f32>::try_from(policy.std().to_device(Device::Cpu))?);
         let mut actions = vec![0f32; n * ad];
         for t in 0..l.steps {
             c.obs[t * n * od..(t + 1) * n * od].copy_from_slice(env.observations());
@@ -49,8 +55,10 @@ impl Collector {
             let out = policy.act_with_rng(&obs, &mut self.rng);
             out.actions.copy_data(&mut actions, n * ad);
             c.actions[t * n * ad..(t + 1) * n * ad].copy_from_slice(&actions);
-            out.log_prob.copy_data(&mut c.log_probs[t * n..(t + 1) * n], n);
-            out.mean.copy_data(&mut c.action_mean[t * n * ad..(t + 1) * n * ad], n * ad);
+            out.log_prob
+                .copy_data(&mut c.log_probs[t * n..(t + 1) * n], n);
+            out.mean
+                .copy_data(&mut c.action_mean[t * n * ad..(t + 1) * n * ad], n * ad);
             let step = env.step(&actions);
             c.rewards[t * n..(t + 1) * n].copy_from_slice(step.rewards);
             for i in 0..n {
@@ -58,7 +66,8 @@ impl Collector {
                 let trunc = step.truncated[i] != 0;
                 c.truncated[t * n + i] = trunc;
                 if trunc {
-                    c.bootstrap_critic_obs.extend_from_slice(&step.bootstrap_critic_obs[i * cd..(i + 1) * cd]);
+                    c.bootstrap_critic_obs
+                        .extend_from_slice(&step.bootstrap_critic_obs[i * cd..(i + 1) * cd]);
                 }
             }
         }
@@ -85,7 +94,12 @@ fn record_stats(env: &mut PoseTrackingEnv, stats: &mut EpisodeStats) {
             EpisodeEnd::BaseContact => "base_contact",
             EpisodeEnd::PhysicsFailure => "physics_failure",
         };
-        for cause in ["time_out", "knee_contact", "base_contact", "physics_failure"] {
+        for cause in [
+            "time_out",
+            "knee_contact",
+            "base_contact",
+            "physics_failure",
+        ] {
             stats.add(&format!("end/{cause}"), (cause == end) as u8 as f64);
         }
         stats.add("curriculum/level", e.level as f64);

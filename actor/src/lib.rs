@@ -28,6 +28,13 @@ pub struct ActorArgs {
     pub threads: usize,
     /// Stop after this many chunks (tests, benchmarks); `None`: until the learner says so.
     pub max_chunks: Option<u64>,
+    /// Exit when this process is gone (`wbc train --local` passes its pid, so a killed local
+    /// run does not leave actors reconnecting forever).
+    pub parent: Option<u32>,
+}
+
+fn parent_gone(parent: Option<u32>) -> bool {
+    parent.is_some_and(|pid| !std::path::Path::new(&format!("/proc/{pid}")).exists())
 }
 
 /// How a session with the learner ended.
@@ -53,10 +60,15 @@ fn parse_run_config(text: &str) -> Result<(RunConfig, Option<Vec<usize>>)> {
 pub fn run(args: ActorArgs) -> Result<()> {
     tch::set_num_threads(args.threads.max(1) as i32);
     // The env batch steps on rayon's global pool: sized here, once per process.
-    if let Err(e) = rayon::ThreadPoolBuilder::new().num_threads(args.threads.max(1)).build_global() {
+    if let Err(e) = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads.max(1))
+        .build_global()
+    {
         tracing::debug!(error = %e, "rayon's global pool was already built");
     }
-    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
     let backoff = Backoff::default();
     let mut assets: Option<(String, SimAssets)> = None;
     let mut chunks_sent = 0u64;
@@ -65,6 +77,10 @@ pub fn run(args: ActorArgs) -> Result<()> {
         let result = runtime.block_on(session(&args, &mut assets, &mut chunks_sent, &mut failures));
         match result {
             Ok(SessionEnd::Done) => return Ok(()),
+            Err(_) if parent_gone(args.parent) => {
+                tracing::info!("the parent process is gone; exiting");
+                return Ok(());
+            }
             Err(e) => {
                 let delay = backoff.delay(failures);
                 failures = failures.saturating_add(1);
@@ -81,8 +97,13 @@ async fn session(
     chunks_sent: &mut u64,
     failures: &mut u32,
 ) -> Result<SessionEnd> {
-    let cfg = ClientConfig::new(args.learner.clone()).with_token(args.token.clone());
-    let mut client = wbc_net::connect(&cfg).await.context("connecting to the learner")?;
+    let mut cfg = ClientConfig::new(args.learner.clone()).with_token(args.token.clone());
+    // A few attempts per session, so the outer loop regularly gets to check the parent process
+    // (its own backoff then spaces the sessions out).
+    cfg.max_attempts = Some(4);
+    let mut client = wbc_net::connect(&cfg)
+        .await
+        .context("connecting to the learner")?;
     let reg = client
         .register(RegisterRequest {
             actor_name: args.name.clone(),
@@ -98,10 +119,19 @@ async fn session(
         .await
         .context("registering")?
         .into_inner();
-    let layout = Layout::from_proto(reg.layout.as_ref().ok_or_else(|| anyhow!("register reply without a layout"))?)
-        .map_err(|e| anyhow!("{e}"))?;
+    let layout = Layout::from_proto(
+        reg.layout
+            .as_ref()
+            .ok_or_else(|| anyhow!("register reply without a layout"))?,
+    )
+    .map_err(|e| anyhow!("{e}"))?;
     let (config, levels) = parse_run_config(&reg.run_config)?;
-    tracing::info!(actor = reg.actor_id, envs = args.num_envs, seed_base = reg.seed_base, "registered");
+    tracing::info!(
+        actor = reg.actor_id,
+        envs = args.num_envs,
+        seed_base = reg.seed_base,
+        "registered"
+    );
     // A learner that answered resets the reconnection backoff.
     *failures = 0;
 
@@ -113,19 +143,30 @@ async fn session(
         *assets = Some((hash, built));
     }
     let a = &assets.as_ref().expect("just built").1;
-    let mut env = config.sim.make_env(a, args.num_envs, reg.seed_base).map_err(|e| anyhow!(e))?;
+    let mut env = config
+        .sim
+        .make_env(a, args.num_envs, reg.seed_base)
+        .map_err(|e| anyhow!(e))?;
     if let Some(levels) = levels.filter(|l| l.len() == args.num_envs) {
         env.set_levels(&levels);
     }
-    if env.obs_dim() != layout.obs_dim || env.critic_obs_dim() != layout.critic_obs_dim || env.action_dim() != layout.action_dim {
-        return Err(anyhow!("the learner's layout {layout:?} does not match the envs built from its config"));
+    if env.obs_dim() != layout.obs_dim
+        || env.critic_obs_dim() != layout.critic_obs_dim
+        || env.action_dim() != layout.action_dim
+    {
+        return Err(anyhow!(
+            "the learner's layout {layout:?} does not match the envs built from its config"
+        ));
     }
 
     // Policy updates arrive on their own stream; the newest is kept.
     let latest: Arc<Mutex<Option<Arc<PolicyUpdate>>>> = Arc::new(Mutex::new(None));
     let notify = Arc::new(Notify::new());
     let mut stream = client
-        .watch_policy(WatchRequest { actor_id: reg.actor_id, have_version: 0 })
+        .watch_policy(WatchRequest {
+            actor_id: reg.actor_id,
+            have_version: 0,
+        })
         .await
         .context("watching policy updates")?
         .into_inner();
@@ -157,13 +198,21 @@ async fn session(
                 break None;
             }
             let current = latest.lock().expect("policy lock").clone();
-            if let Some(u) = current.filter(|u| u.version > used_version || (!sync && used_version > 0)) {
+            if let Some(u) =
+                current.filter(|u| u.version > used_version || (!sync && used_version > 0))
+            {
                 break Some(u);
             }
-            if tokio::time::timeout(Duration::from_secs(5), notified).await.is_err() {
+            if tokio::time::timeout(Duration::from_secs(5), notified)
+                .await
+                .is_err()
+            {
                 // Still alive? A heartbeat also tells us when the learner wants us gone.
                 let hb = client
-                    .heartbeat(wbc_net::v1::HeartbeatRequest { actor_id: reg.actor_id, stats: Default::default() })
+                    .heartbeat(wbc_net::v1::HeartbeatRequest {
+                        actor_id: reg.actor_id,
+                        stats: Default::default(),
+                    })
                     .await
                     .context("heartbeat")?
                     .into_inner();
@@ -175,7 +224,8 @@ async fn session(
         let Some(update) = update else {
             break Err(anyhow!("the policy stream ended"));
         };
-        let policy = policy::decode(&update).map_err(|e| anyhow!("policy update {}: {e}", update.version))?;
+        let policy = policy::decode(&update)
+            .map_err(|e| anyhow!("policy update {}: {e}", update.version))?;
         used_version = update.version;
         let chunk = collector.collect(&mut env, &policy, update.version)?;
         match wbc_net::push_chunk(&mut client, &chunk, max_part).await {

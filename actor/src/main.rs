@@ -26,11 +26,16 @@ struct Args {
     /// Stop after this many chunks.
     #[arg(long)]
     max_chunks: Option<u64>,
+    /// Exit once the process with this pid is gone (used by `wbc train --local`).
+    #[arg(long)]
+    exit_with_parent: Option<u32>,
 }
 
 fn main() -> Result<()> {
     tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
         .with_writer(std::io::stderr)
         .init();
     let a = Args::parse();
@@ -38,7 +43,13 @@ fn main() -> Result<()> {
         Some(src) => Some(Token::load(&src.parse::<TokenSource>()?)?),
         None => None,
     };
-    let name = a.name.unwrap_or_else(|| format!("{}-{}", std::env::var("HOSTNAME").unwrap_or_else(|_| "actor".into()), std::process::id()));
+    let name = a.name.unwrap_or_else(|| {
+        format!(
+            "{}-{}",
+            std::env::var("HOSTNAME").unwrap_or_else(|_| "actor".into()),
+            std::process::id()
+        )
+    });
     actor::run(actor::ActorArgs {
         learner: a.learner,
         token,
@@ -46,5 +57,6 @@ fn main() -> Result<()> {
         num_envs: a.envs,
         threads: a.threads,
         max_chunks: a.max_chunks,
+        parent: a.exit_with_parent,
     })
 }

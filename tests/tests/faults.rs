@@ -26,19 +26,29 @@ fn killed_actor_is_dropped_training_continues_and_a_new_actor_joins() {
     let mut learner = run.learner();
     let mut a = run.actor("a", 4);
     let _b = run.actor("b", 4);
-    learner.wait_for(T, "two registrations", |l| l.contains("name=b") && l.contains("actor registered"));
+    learner.wait_for(T, "two registrations", |l| {
+        l.contains("name=b") && l.contains("actor registered")
+    });
     let i = learner.wait_iteration(3, T);
     // Both actors contribute 4 envs each: the progress line says so.
-    learner.wait_for(T, "an iteration with both actors", |l| common::iteration_of(l).is_some() && l.contains("actors 2"));
+    learner.wait_for(T, "an iteration with both actors", |l| {
+        common::iteration_of(l).is_some() && l.contains("actors 2")
+    });
     a.kill();
     // The learner drops the dead actor's partial work and keeps training with b alone.
-    learner.wait_for(T, "an iteration with one actor", |l| common::iteration_of(l).is_some() && l.contains("actors 1"));
+    learner.wait_for(T, "an iteration with one actor", |l| {
+        common::iteration_of(l).is_some() && l.contains("actors 1")
+    });
     let j = learner.wait_iteration(i + 3, T);
     assert!(j >= i + 3);
     // A new actor joins at run time and gets the newest weights.
     let _c = run.actor("c", 4);
-    learner.wait_for(T, "c registering", |l| l.contains("name=c") && l.contains("actor registered"));
-    learner.wait_for(T, "an iteration with two actors again", |l| common::iteration_of(l).is_some_and(|k| k > j) && l.contains("actors 2"));
+    learner.wait_for(T, "c registering", |l| {
+        l.contains("name=c") && l.contains("actor registered")
+    });
+    learner.wait_for(T, "an iteration with two actors again", |l| {
+        common::iteration_of(l).is_some_and(|k| k > j) && l.contains("actors 2")
+    });
 }
 
 #[test]
@@ -52,15 +62,49 @@ fn killed_learner_resumes_from_its_newest_checkpoint_and_actors_reconnect() {
     learner.kill();
     let ckpts: Vec<u64> = std::fs::read_dir(run.dir.join("run/checkpoints"))
         .unwrap()
-        .filter_map(|e| e.ok()?.file_name().to_str()?.strip_prefix("ckpt_")?.strip_suffix(".ckpt")?.parse().ok())
+        .filter_map(|e| {
+            e.ok()?
+                .file_name()
+                .to_str()?
+                .strip_prefix("ckpt_")?
+                .strip_suffix(".ckpt")?
+                .parse()
+                .ok()
+        })
         .collect();
     let newest = *ckpts.iter().max().expect("checkpoints were written");
     assert!(newest >= 4);
     // A new learner on the same run dir resumes there; the actors find it again by themselves.
     let mut learner = run.learner();
     let resumed = learner.wait_for(T, "the resume", |l| l.contains("resumed from checkpoint"));
-    assert!(resumed.contains(&format!("iteration={newest}")), "{resumed}");
+    assert!(
+        resumed.contains(&format!("iteration={newest}")),
+        "{resumed}"
+    );
     let k = learner.wait_iteration(newest + 1, T);
-    assert!(k >= newest + 1 && k <= newest + 2, "resumed at {k}, newest checkpoint {newest}");
-    learner.wait_for(T, "both actors back", |l| common::iteration_of(l).is_some() && l.contains("actors 2"));
+    assert!(
+        k >= newest + 1 && k <= newest + 2,
+        "resumed at {k}, newest checkpoint {newest}"
+    );
+    learner.wait_for(T, "both actors back", |l| {
+        common::iteration_of(l).is_some() && l.contains("actors 2")
+    });
+}
+
+#[test]
+fn a_killed_local_run_takes_its_actors_with_it() {
+    let run = Run::new("local-kill", "");
+    let mut train = common::local_train(&run, 100_000);
+    train.wait_iteration(2, T);
+    let pid = train.child.id();
+    assert_eq!(common::children_of(pid).len(), 2, "two local actors run");
+    train.kill(); // SIGKILL: no chance to clean up
+    let end = std::time::Instant::now() + Duration::from_secs(60);
+    while !common::children_of(pid).is_empty() {
+        assert!(
+            std::time::Instant::now() < end,
+            "local actors outlived their learner"
+        );
+        std::thread::sleep(Duration::from_millis(500));
+    }
 }

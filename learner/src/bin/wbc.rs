@@ -154,6 +154,7 @@ fn spawn_actors(
                     &threads.to_string(),
                 ])
                 .args(["--name", &format!("local-{i}"), "--token", "env:WBC_TOKEN"])
+                .args(["--exit-with-parent", &std::process::id().to_string()])
                 .env("WBC_TOKEN", token)
                 .spawn()
                 .with_context(|| format!("starting {}", actor.display()))
