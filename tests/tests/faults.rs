@@ -83,7 +83,7 @@ fn killed_learner_resumes_from_its_newest_checkpoint_and_actors_reconnect() {
     );
     let k = learner.wait_iteration(newest + 1, T);
     assert!(
-        k >= newest + 1 && k <= newest + 2,
+        k > newest && k <= newest + 2,
         "resumed at {k}, newest checkpoint {newest}"
     );
     learner.wait_for(T, "both actors back", |l| {
