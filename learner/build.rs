@@ -1,8 +1,8 @@
-//! Embeds libtorch's library directory as an rpath so that test binaries, examples and the
-//! benchmark find `libtorch*.so` at run time without `LD_LIBRARY_PATH`.
-//!
-//! `LIBTORCH` is set by `.cargo/config.toml` (an absolute path to `.libtorch`, the symlink that
-//! `scripts/setup.sh` points at the PyPI torch wheel). torch-sys links against the same folder.
+// Embeds libtorch's library directory as an rpath so that test binaries, examples and the
+// benchmark find `libtorch*.so` at run time without `LD_LIBRARY_PATH`.
+//
+// `LIBTORCH` is set by `.cargo/config.toml` (an absolute path to `.libtorch`, the symlink that
+// `scripts/setup.sh` points at the PyPI torch wheel). torch-sys links against the same folder.
 use std::path::PathBuf;
 
 fn main() {

@@ -30,13 +30,14 @@ impl Collector {
         }
     }
 
-    /// Collects one chunk with `policy` (version `version`).
+    /// Collects one chunk with `policy` (version `version`) into the reused buffer and lends it
+    /// out for sending (no copy of the ~1 MB chunk).
     pub fn collect(
         &mut self,
         env: &mut PoseTrackingEnv,
         policy: &Policy,
         version: u64,
-    ) -> Result<Chunk> {
+    ) -> Result<&Chunk> {
         let l = self.layout;
         let (n, od, cd, ad) = (l.num_envs, l.obs_dim, l.critic_obs_dim, l.action_dim);
         let c = &mut self.chunk;
@@ -74,7 +75,7 @@ impl Collector {
         c.last_critic_obs.copy_from_slice(env.critic_observations());
         record_stats(env, &mut c.stats);
         self.seq += 1;
-        Ok(c.clone())
+        Ok(c)
     }
 }
 

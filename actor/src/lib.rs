@@ -228,7 +228,7 @@ async fn session(
             .map_err(|e| anyhow!("policy update {}: {e}", update.version))?;
         used_version = update.version;
         let chunk = collector.collect(&mut env, &policy, update.version)?;
-        match wbc_net::push_chunk(&mut client, &chunk, max_part).await {
+        match wbc_net::push_chunk(&mut client, chunk, max_part).await {
             Ok(_) => {}
             Err(s) if s.code() == tonic::Code::AlreadyExists => {}
             Err(s) if s.code() == tonic::Code::FailedPrecondition => {
