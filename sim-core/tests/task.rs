@@ -108,8 +108,9 @@ fn workspace_bins_are_balanced_and_cached() {
     }
     // Raw occupancy falls off towards the outer cylinder (the paper: 51/21/13/6/2 %).
     assert!(ws.raw_fraction[0] > ws.raw_fraction[4]);
-    // Every kept pose was collision-free: re-solve each sampled pose's IK is costly, so check
-    // the radii instead — every pose sits in its bin.
+    // Every pose sits in the bin its radius names. (Freedom from self-collision is checked on
+    // the checker itself in `collision_checker_accepts_the_default_and_refuses_a_folded_arm`;
+    // the workspace keeps no joint angles to re-check here.)
     for (i, b) in ws.bins.iter().enumerate() {
         for p in b {
             let r = p.translation.vector.xy().norm() / ws.max_radius * 5.0;
