@@ -37,7 +37,9 @@ impl Collector {
         env: &mut PoseTrackingEnv,
         policy: &Policy,
         version: u64,
+        idle_s: f64,
     ) -> Result<&Chunk> {
+        let started = std::time::Instant::now();
         let l = self.layout;
         let (n, od, cd, ad) = (l.num_envs, l.obs_dim, l.critic_obs_dim, l.action_dim);
         let c = &mut self.chunk;
@@ -74,6 +76,11 @@ impl Collector {
         }
         c.last_critic_obs.copy_from_slice(env.critic_observations());
         record_stats(env, &mut c.stats);
+        // Busy fraction: collection time over collection plus the idle time before it
+        // (waiting for weights, pushing the last chunk); the learner averages it over actors.
+        let busy_s = started.elapsed().as_secs_f64();
+        c.stats
+            .add_sum("perf/actor_busy", busy_s, busy_s + idle_s.max(0.0));
         self.seq += 1;
         Ok(c)
     }

@@ -190,6 +190,7 @@ async fn session(
     let max_part = reg.max_part_bytes.max(64 << 10) as usize;
     let sync = reg.max_policy_lag == 0;
     let mut used_version = 0u64;
+    let mut idle_since = std::time::Instant::now();
     let result = loop {
         // Sync: wait for weights newer than the ones the last chunk used. Async: any weights.
         let update = loop {
@@ -227,7 +228,10 @@ async fn session(
         let policy = policy::decode(&update)
             .map_err(|e| anyhow!("policy update {}: {e}", update.version))?;
         used_version = update.version;
-        let chunk = collector.collect(&mut env, &policy, update.version)?;
+        let idle_s = idle_since.elapsed().as_secs_f64();
+        let chunk = collector.collect(&mut env, &policy, update.version, idle_s)?;
+        // Pushing counts as idle: the envs are not stepping.
+        idle_since = std::time::Instant::now();
         match wbc_net::push_chunk(&mut client, chunk, max_part).await {
             Ok(_) => {}
             Err(s) if s.code() == tonic::Code::AlreadyExists => {}

@@ -343,6 +343,8 @@ impl Trainer {
             ("policy/action_std", update.mean_action_std),
             ("perf/wait_s", wait_s),
             ("perf/update_s", update_s),
+            // The share of this iteration the learner spent waiting for chunks.
+            ("perf/learner_wait", wait_s / (wait_s + update_s).max(1e-9)),
             (
                 "perf/samples_per_s",
                 samples as f64 / (wait_s + update_s).max(1e-9),
@@ -391,6 +393,7 @@ impl Trainer {
                 ("return", fmt("episode/return", 1.0, "")),
                 ("level", fmt("curriculum/level", 1.0, "")),
                 ("actors", r.actors.to_string()),
+                ("actor busy", fmt("perf/actor_busy", 100.0, " %")),
             ],
         );
         eprintln!("{line}");

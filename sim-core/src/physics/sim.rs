@@ -533,4 +533,50 @@ impl RobotSim {
     pub fn world(&self) -> &PhysicsWorld {
         &self.world
     }
+
+    /// The joint-space inverse inertia diag(M⁻¹) as rapier assembles it, next to the same from
+    /// a dense M = Σᵢ Jᵢᵀ·Mᵢ·Jᵢ + armature computed here from the links' Jacobians and mass
+    /// properties: checks the branch-sparse mass-matrix assembly of the patched rapier
+    /// (`third_party/rapier3d`, see its PATCHES.md) against the textbook formula.
+    #[doc(hidden)]
+    pub fn inverse_inertia_check(&mut self) -> (Vec<f64>, Vec<f64>) {
+        use rapier3d::na::{DMatrix, Matrix6};
+        let world = &mut self.world;
+        let mb = world
+            .multibody_joints
+            .get_multibody_mut(self.multibody)
+            .expect("multibody exists");
+        let from_rapier = mb.dof_inverse_inertia(&world.bodies);
+        let n = mb.ndofs();
+        let mut m = DMatrix::<f32>::zeros(n, n);
+        for (i, link) in mb.links().enumerate() {
+            let props = world.bodies[link.rigid_body_handle()].mass_properties();
+            let mass = props.effective_mass();
+            let inertia = props.effective_angular_inertia();
+            let mut spatial = Matrix6::<f32>::zeros();
+            spatial[(0, 0)] = mass.x;
+            spatial[(1, 1)] = mass.y;
+            spatial[(2, 2)] = mass.z;
+            let sym = [
+                [inertia.m11, inertia.m12, inertia.m13],
+                [inertia.m12, inertia.m22, inertia.m23],
+                [inertia.m13, inertia.m23, inertia.m33],
+            ];
+            for (r, row) in sym.iter().enumerate() {
+                for (c, v) in row.iter().enumerate() {
+                    spatial[(3 + r, 3 + c)] = *v;
+                }
+            }
+            let j = mb.body_jacobian(i);
+            m += j.transpose() * spatial * j;
+        }
+        for k in 0..n {
+            m[(k, k)] += mb.armature()[k];
+        }
+        let inv = m
+            .try_inverse()
+            .expect("the mass matrix is positive definite");
+        let dense = (0..n).map(|k| inv[(k, k)] as f64).collect();
+        (from_rapier.iter().map(|&x| x as f64).collect(), dense)
+    }
 }

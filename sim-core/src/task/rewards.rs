@@ -17,6 +17,12 @@ pub const TERM_NAMES: [&str; 9] = [
 ];
 pub const NUM_TERMS: usize = TERM_NAMES.len();
 
+/// Terms that are not rates and so are never multiplied by dt: progress is a telescoping sum
+/// of distance gains (its total over a command is the metres gained, whatever the control
+/// rate; scaled by 0.02 s it paid ≈ 1 per command against ≈ 55 for standing and the policy
+/// never left its stance), and termination is a one-off event.
+const NOT_RATES: [usize; 2] = [1, 8];
+
 /// Tracking kernel on keypoint distances: (1/T_r) Σ_k exp(−d_k/σ). Decreases with the error.
 pub fn tracking_keypoints(distances: &[f64; 3], sigma: f64, window: f64) -> f64 {
     distances.iter().map(|d| (-d / sigma).exp()).sum::<f64>() / window
@@ -138,8 +144,7 @@ pub fn compute(
     let scale = if c.scale_by_dt { dt } else { 1.0 };
     let mut total = 0.0;
     for k in 0..NUM_TERMS {
-        // The termination term is a one-off event, so it is not a rate: never scaled by dt.
-        let s = if k == NUM_TERMS - 1 { 1.0 } else { scale };
+        let s = if NOT_RATES.contains(&k) { 1.0 } else { scale };
         out[k] = raw[k] * weights[k] * s;
         total += out[k];
     }
@@ -225,14 +230,53 @@ mod tests {
         let mut out = [0.0; NUM_TERMS];
         let total = compute(&c, &m, &mut best, 2.0, 0.02, &mut out);
         assert!((out[0] - 13.0 * 1.5 * 0.02).abs() < 1e-12);
+        assert_eq!(out[1], 0.0, "no improvement on a best of 0");
         assert!((out[2] - 0.015 * 4.0 * 49.0 * 0.02).abs() < 1e-12);
         assert!((out[3] - 0.4 * 12.0 * 0.02).abs() < 1e-12);
         assert!((out[4] - (-3e-5) * 18.0 * 100.0 * 0.02).abs() < 1e-12);
         assert!((total - out.iter().sum::<f64>()).abs() < 1e-12);
         // The paper has no termination penalty: its default weight is 0, and it is per event.
         assert_eq!(out[8], 0.0);
-        let c = RewardConfig { termination: crate::task::config::Term { weight: -10.0, sigma: 0.0 }, ..RewardConfig::default() };
+        let c = RewardConfig {
+            termination: crate::task::config::Term {
+                weight: -10.0,
+                sigma: 0.0,
+            },
+            ..RewardConfig::default()
+        };
         compute(&c, &m, &mut best, 2.0, 0.02, &mut out);
         assert_eq!(out[8], -10.0);
+    }
+
+    #[test]
+    fn progress_is_paid_in_metres_not_per_second() {
+        let c = RewardConfig::default();
+        let z = [0.0; 18];
+        let q = [0.0; 12];
+        let mut best = [0.5; 3];
+        let m = StepMeasures {
+            tracking_active: false,
+            distances: [0.4; 3],
+            pos_err: 0.0,
+            rot_err: 0.0,
+            foot_forces: &[0.0; 4],
+            leg_q: &q,
+            leg_q_init: &q,
+            tau: &z,
+            qd: &z,
+            qd_prev: &z,
+            action: &z,
+            action_prev: &z,
+            targets: &z,
+            limits: &[(-1.0, 1.0); 18],
+            terminated: false,
+        };
+        let mut out = [0.0; NUM_TERMS];
+        for dt in [0.02, 0.01] {
+            best = [0.5; 3];
+            compute(&c, &m, &mut best, 2.0, dt, &mut out);
+            assert!((out[1] - 80.0 * 0.1).abs() < 1e-9, "dt {dt}: {}", out[1]);
+            assert_eq!(best, [0.4; 3]);
+        }
     }
 }

@@ -281,7 +281,14 @@ impl Workspace {
             }
         }
         // A unique temporary name: several actor processes may sample the same workspace at once.
-        let tmp = path.with_extension(format!("tmp.{}.{:?}", std::process::id(), std::thread::current().id()).replace(['(', ')'], ""));
+        let tmp = path.with_extension(
+            format!(
+                "tmp.{}.{:?}",
+                std::process::id(),
+                std::thread::current().id()
+            )
+            .replace(['(', ')'], ""),
+        );
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(&buf)?;
         f.sync_all()?;
