@@ -63,6 +63,11 @@ pub struct ModelConfig {
     pub actor_obs_normalization: bool,
     /// Same for the critic's observations.
     pub critic_obs_normalization: bool,
+    /// Sets the action noise std to this value when training starts or resumes (not saved as
+    /// config state; the std stays learnable). For resuming a run whose noise stalled: under
+    /// Adam a log-std moves at most one learning rate per step, so at the adaptive schedule's
+    /// 1e-5 floor it is effectively frozen (docs/RESULTS.md, training run 2).
+    pub noise_std_override: Option<f64>,
 }
 
 impl Default for ModelConfig {
@@ -74,6 +79,7 @@ impl Default for ModelConfig {
             init_noise_std: 1.0,
             actor_obs_normalization: false,
             critic_obs_normalization: false,
+            noise_std_override: None,
         }
     }
 }
@@ -92,6 +98,13 @@ impl ModelConfig {
             if let Some(i) = dims.iter().position(|&d| d == 0) {
                 return Err(Error::Config(format!(
                     "model.{name}[{i}] is 0; layer sizes must be positive"
+                )));
+            }
+        }
+        if let Some(s) = self.noise_std_override {
+            if !(s.is_finite() && s > 0.0) {
+                return Err(Error::Config(format!(
+                    "model.noise_std_override must be a positive number, got {s}"
                 )));
             }
         }

@@ -53,6 +53,21 @@ impl Adam {
         &self.params
     }
 
+    /// Forgets the moments of the parameter `name` (after it was set by hand). Returns whether
+    /// such a parameter exists.
+    pub fn reset_moments(&mut self, name: &str) -> bool {
+        match self.params.iter().position(|(n, _)| n == name) {
+            Some(i) => {
+                tch::no_grad(|| {
+                    let _ = self.m[i].zero_();
+                    let _ = self.v[i].zero_();
+                });
+                true
+            }
+            None => false,
+        }
+    }
+
     /// Sets every parameter's gradient to zero (keeps the buffers allocated).
     pub fn zero_grad(&mut self) {
         for (_, p) in &mut self.params {

@@ -93,8 +93,12 @@ pub struct UpdateStats {
     pub surrogate_loss: f64,
     pub value_loss: f64,
     pub entropy: f64,
-    /// Mean KL(behaviour ‖ current) over mini-batches.
+    /// Mean KL(policy at the start of this update ‖ current) over mini-batches: what the
+    /// adaptive learning rate reads.
     pub kl: f64,
+    /// KL(behaviour ‖ policy at the start of this update) over the whole batch, before any
+    /// step: ≈ 0 for on-policy data, the policy lag's size for asynchronous data.
+    pub behaviour_kl: f64,
     /// Fraction of samples whose ratio was clipped.
     pub clip_fraction: f64,
     /// Mean pre-clipping gradient norms.
@@ -147,6 +151,29 @@ impl Ppo {
             actor_params,
             critic_params,
         })
+    }
+
+    /// Applies `model.noise_std_override` if set: every action dimension's std becomes that
+    /// value and the log-std's Adam moments are cleared. Called when training starts or resumes.
+    pub fn apply_noise_std_override(&mut self) -> Result<()> {
+        let Some(std) = self.model.config.noise_std_override else {
+            return Ok(());
+        };
+        tch::no_grad(|| {
+            let _ = self.model.policy.log_std.fill_(std.ln());
+        });
+        let name = self
+            .optimizer
+            .parameters()
+            .iter()
+            .find(|(_, t)| t.data_ptr() == self.model.policy.log_std.data_ptr())
+            .map(|(n, _)| n.clone())
+            .ok_or_else(|| {
+                Error::Config("the policy's log-std is not an optimized parameter".into())
+            })?;
+        self.optimizer.reset_moments(&name);
+        tracing::info!(std, "action noise std set by model.noise_std_override");
+        Ok(())
     }
 
     pub fn rng_state(&self) -> RngState {
@@ -202,7 +229,13 @@ impl Ppo {
                 m.model_dims, self.model.dims
             )));
         }
-        if m.config.model != self.model.config {
+        // The architecture must match; the noise override is an action taken at start, not
+        // part of what the checkpoint's weights mean.
+        let architecture = |c: &crate::config::ModelConfig| crate::config::ModelConfig {
+            noise_std_override: None,
+            ..c.clone()
+        };
+        if architecture(&m.config.model) != architecture(&self.model.config) {
             return Err(Error::Config(format!(
                 "checkpoint model config {:?} differs from the current {:?}",
                 m.config.model, self.model.config
@@ -278,6 +311,18 @@ impl Ppo {
         let old_log_prob = rollout.log_probs.view([batch]);
         let old_mean = rollout.action_mean.view([batch, d.action_dim as i64]);
         let old_std = rollout.action_std.view([batch, d.action_dim as i64]);
+        // The adaptive learning rate measures how far this update moves the policy, so its KL
+        // is taken against the policy as it is now (the anchor), not against the behaviour
+        // policy: with asynchronous (lagged) data the two differ before the first step, and
+        // reading that gap as "too large a step" would drive the learning rate to its floor.
+        let (anchor_mean, anchor_std, behaviour_kl) = tch::no_grad(|| {
+            let mean = self.model.policy.action_mean(&obs);
+            let std = self.model.policy.log_std().exp().expand_as(&mean);
+            let kl = gaussian_kl(&old_mean, &old_std, &mean, &std)
+                .mean(Kind::Float)
+                .double_value(&[]);
+            (mean, std, kl)
+        });
         tm.prepare_s = t_start.elapsed().as_secs_f64();
 
         // 3. Epochs × mini-batches.
@@ -302,8 +347,8 @@ impl Ppo {
                 let critic_obs_b = critic_obs.index_select(0, &idx);
                 let actions_b = actions.index_select(0, &idx);
                 let old_log_prob_b = old_log_prob.index_select(0, &idx);
-                let old_mean_b = old_mean.index_select(0, &idx);
-                let old_std_b = old_std.index_select(0, &idx);
+                let anchor_mean_b = anchor_mean.index_select(0, &idx);
+                let anchor_std_b = anchor_std.index_select(0, &idx);
                 let old_values_b = values.index_select(0, &idx);
                 let returns_b = returns.index_select(0, &idx);
                 let mut advantages_b = advantages.index_select(0, &idx);
@@ -319,11 +364,11 @@ impl Ppo {
                 let entropy = gaussian_entropy(&log_std);
                 let value = self.model.value(&critic_obs_b);
 
-                // KL(behaviour ‖ new) from the stored behaviour mean/std → learning rate, applied
-                // to this mini-batch's step (as rsl_rl does).
+                // KL(anchor ‖ new) → learning rate, applied to this mini-batch's step (as
+                // rsl_rl does; for on-policy data the anchor is the behaviour policy).
                 let kl = tch::no_grad(|| {
                     let std = log_std.exp().expand_as(&mean);
-                    gaussian_kl(&old_mean_b, &old_std_b, &mean, &std)
+                    gaussian_kl(&anchor_mean_b, &anchor_std_b, &mean, &std)
                         .mean(Kind::Float)
                         .double_value(&[])
                 });
@@ -402,6 +447,7 @@ impl Ppo {
             value_loss: sums[1] / k,
             entropy: sums[2] / k,
             kl: sums[3] / k,
+            behaviour_kl,
             clip_fraction: sums[4] / k,
             actor_grad_norm: sums[5] / k,
             critic_grad_norm: sums[6] / k,
@@ -433,6 +479,34 @@ mod tests {
 
     fn t(v: &[f32]) -> Tensor {
         Tensor::from_slice(v)
+    }
+
+    #[test]
+    fn noise_std_override_sets_the_std_and_clears_its_moments() {
+        let mut cfg = TrainConfig::default();
+        cfg.model.actor_hidden_dims = vec![8];
+        cfg.model.critic_hidden_dims = vec![8];
+        let dims = ModelDims {
+            obs_dim: 3,
+            critic_obs_dim: 3,
+            action_dim: 2,
+        };
+        let mut ppo = Ppo::new(&cfg, dims).unwrap();
+        ppo.apply_noise_std_override().unwrap();
+        let std = |p: &Ppo| Vec::<f32>::try_from(p.model.policy.std()).unwrap();
+        assert_eq!(
+            std(&ppo),
+            vec![1.0, 1.0],
+            "no override: the initial std stays"
+        );
+        cfg.model.noise_std_override = Some(0.3);
+        let mut ppo = Ppo::new(&cfg, dims).unwrap();
+        ppo.apply_noise_std_override().unwrap();
+        for s in std(&ppo) {
+            assert!((s - 0.3).abs() < 1e-6, "{s}");
+        }
+        cfg.model.noise_std_override = Some(-1.0);
+        assert!(Ppo::new(&cfg, dims).is_err(), "a negative std is refused");
     }
 
     #[test]

@@ -313,6 +313,7 @@ impl<E: VecEnv> OnPolicyRunner<E> {
         match mgr.load_latest_valid(self.device())? {
             Some((path, ckpt)) => {
                 self.restore(&ckpt)?;
+                self.ppo.apply_noise_std_override()?;
                 tracing::info!(
                     "resumed from {} (iteration {})",
                     path.display(),

@@ -138,14 +138,14 @@ fn wbc_eval_writes_every_output_deterministically() {
     run_args(with_policy(&a));
     let res = json(&a.join("results.json"));
     let masses = ["0-2", "2.5", "3", "3.5", "4", "4.5"];
-    for ctrl in ["policy", "arm_ik", "zero"] {
+    for ctrl in ["policy", "policy_base_held", "arm_ik", "zero"] {
         for m in masses {
             let r = row(&res, ctrl, m);
             assert_eq!(r["commands"], 8, "{ctrl} {m}: {r}");
             assert!(r["failed"].as_u64().unwrap() <= 8);
         }
     }
-    assert_eq!(res["results"].as_array().unwrap().len(), 18);
+    assert_eq!(res["results"].as_array().unwrap().len(), 24);
     assert_eq!(res["policy"]["kind"], "bundle");
     // The IK baseline tracks better than standing still (as sim-core's test shows).
     let (ik, zero) = (row(&res, "arm_ik", "0-2"), row(&res, "zero", "0-2"));
@@ -154,6 +154,7 @@ fn wbc_eval_writes_every_output_deterministically() {
         "IK {ik} vs zero {zero}"
     );
     let md = std::fs::read_to_string(a.join("results.md")).unwrap();
+    assert!(md.contains("policy, base held"), "{md}");
     assert!(md.contains("## Table I"), "{md}");
     assert!(
         md.contains("| 0–2 (uniform) |") && md.contains("| 4.5 |"),
@@ -161,7 +162,7 @@ fn wbc_eval_writes_every_output_deterministically() {
     );
     assert!(md.contains("0.83 / 3.45"), "{md}");
     let csv = std::fs::read_to_string(a.join("commands.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 1 + 18 * 8);
+    assert_eq!(csv.lines().count(), 1 + 24 * 8);
     is_png(&a.join("error_distribution.png"));
     is_png(&a.join("error_vs_mass.png"));
 
@@ -184,7 +185,7 @@ fn wbc_eval_writes_every_output_deterministically() {
     let body = &body[body.find('>').unwrap() + 1..body.find("</script>").unwrap()];
     let page: Value = serde_json::from_str(&body.replace("<\\/", "</")).unwrap();
     let eps = page["episodes"].as_array().unwrap();
-    assert_eq!(eps.len(), 3, "one episode per controller");
+    assert_eq!(eps.len(), 4, "one episode per controller");
     let nb = page["bodies"].as_array().unwrap().len();
     assert!(nb > 10);
     for e in eps {
@@ -192,6 +193,21 @@ fn wbc_eval_writes_every_output_deterministically() {
         assert!(frames >= 100, "{frames} frames");
         assert_eq!(e["poses"][0].as_array().unwrap().len(), nb * 7);
         assert_eq!(e["commands"].as_array().unwrap().len(), 3);
+        // The base-held ablation really holds the base: body 0 never moves.
+        if e["controller"] == "policy_base_held" {
+            let base = |f: usize| -> Vec<f64> {
+                e["poses"][f].as_array().unwrap()[..3]
+                    .iter()
+                    .map(|v| v.as_f64().unwrap())
+                    .collect()
+            };
+            let first = base(0);
+            for f in 1..frames {
+                let p = base(f);
+                let d = (0..3).map(|k| (p[k] - first[k]).abs()).fold(0.0, f64::max);
+                assert!(d < 1e-3, "frame {f}: base at {p:?}, started at {first:?}");
+            }
+        }
     }
 
     // The checkpoint of the same weights (config and curves found in the run directory).

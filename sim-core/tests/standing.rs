@@ -140,3 +140,51 @@ fn a_reset_robot_does_not_report_the_contacts_of_the_pose_it_left() {
         "stale knee contact right after the reset"
     );
 }
+
+#[test]
+fn a_held_base_stays_put_while_the_joints_move() {
+    let robot = alma();
+    let config = PhysicsConfig::default();
+    let start = Isometry3::translation(0.0, 0.0, robot.config.init_height);
+    let mut sim = RobotSim::new(&robot, &flat_tile(8.0), config, start);
+    sim.set_hold_base(true);
+    assert!(sim.holds_base());
+    let base0 = sim.body_pose(0);
+    // Bend every joint 0.4 rad away from its default: the arm swings, the legs push.
+    let targets: Vec<f64> = robot.default_positions().iter().map(|q| q + 0.4).collect();
+    sim.set_targets(&targets);
+    for _ in 0..50 {
+        assert!(!sim.step().failed);
+    }
+    let base = sim.body_pose(0);
+    assert!(
+        (base.translation.vector - base0.translation.vector).norm() < 1e-4,
+        "base moved {:?} -> {:?}",
+        base0.translation,
+        base.translation
+    );
+    assert!(base.rotation.angle_to(&base0.rotation) < 1e-4);
+    assert!(sim.state().base_lin_vel.norm() < 1e-6);
+    let moved = sim
+        .state()
+        .q
+        .iter()
+        .zip(robot.default_positions())
+        .filter(|(q, d)| (*q - d).abs() > 0.2)
+        .count();
+    assert!(moved >= 12, "only {moved} joints followed their targets");
+
+    // A reset re-takes the held pose; releasing the base lets it fall again.
+    let elsewhere = Isometry3::translation(1.0, 0.5, robot.config.init_height + 0.2);
+    let q = robot.default_positions();
+    sim.reset(&elsewhere, &q, &vec![0.0; q.len()]);
+    for _ in 0..10 {
+        sim.step();
+    }
+    assert!((sim.body_pose(0).translation.vector - elsewhere.translation.vector).norm() < 1e-4);
+    sim.set_hold_base(false);
+    for _ in 0..25 {
+        sim.step();
+    }
+    assert!(sim.body_pose(0).translation.z < elsewhere.translation.z - 0.05);
+}

@@ -97,6 +97,7 @@ impl Trainer {
             shared.slots.lock().expect("slots lock").state = slots;
             tracing::info!(path = %path.display(), iteration, "resumed from checkpoint");
         }
+        ppo.apply_noise_std_override()?;
         shared.iteration.store(iteration, Ordering::Relaxed);
         let events = match EventWriter::create(&run_dir.join("tb")) {
             Ok(w) => Some(w),
@@ -338,6 +339,7 @@ impl Trainer {
             ("loss/value", update.value_loss),
             ("loss/entropy", update.entropy),
             ("policy/kl", update.kl),
+            ("policy/behaviour_kl", update.behaviour_kl),
             ("policy/clip_fraction", update.clip_fraction),
             ("policy/learning_rate", update.learning_rate),
             ("policy/action_std", update.mean_action_std),

@@ -68,8 +68,9 @@ pub struct Args {
     /// Output directory.
     #[arg(long, default_value = "runs/eval", value_name = "DIR")]
     pub out: PathBuf,
-    /// Also run the IK baseline (damped-least-squares arm IK, legs at their default targets) and
-    /// the zero action on the same commands.
+    /// Also run the baselines on the same commands: the IK baseline (damped-least-squares arm
+    /// IK, legs at their default targets), the zero action and, with a policy, the policy with
+    /// its base held fixed (the whole-body ablation).
     #[arg(long)]
     pub baselines: bool,
     /// Payloads [kg], comma separated: "LO-HI" is uniform per episode, a number is fixed.
@@ -263,6 +264,9 @@ pub fn run(args: Args) -> Result<()> {
         controllers.push(ControllerKind::Policy);
     }
     if args.baselines {
+        if loaded.policy.is_some() {
+            controllers.push(ControllerKind::PolicyBaseHeld);
+        }
         controllers.extend([ControllerKind::ArmIk, ControllerKind::Zero]);
     }
     if let Some(p) = &loaded.policy {

@@ -73,6 +73,7 @@ fn err<E: std::fmt::Display>(e: E) -> String {
 pub fn color(c: ControllerKind) -> RGBColor {
     match c {
         ControllerKind::Policy => RGBColor(31, 119, 180),
+        ControllerKind::PolicyBaseHeld => RGBColor(44, 160, 44),
         ControllerKind::ArmIk => RGBColor(255, 127, 14),
         ControllerKind::Zero => RGBColor(110, 110, 110),
     }

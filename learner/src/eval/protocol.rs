@@ -231,6 +231,9 @@ pub fn eval_sim_config(base: &SimConfig, setup: &Setup, mass: MassSpec) -> SimCo
 #[serde(rename_all = "snake_case")]
 pub enum ControllerKind {
     Policy,
+    /// The trained policy with the robot's base held fixed in the world: what the policy
+    /// reaches with its arm alone (an ablation of whole-body motion).
+    PolicyBaseHeld,
     ArmIk,
     Zero,
 }
@@ -239,15 +242,22 @@ impl ControllerKind {
     pub fn name(self) -> &'static str {
         match self {
             ControllerKind::Policy => "policy",
+            ControllerKind::PolicyBaseHeld => "policy_base_held",
             ControllerKind::ArmIk => "arm_ik",
             ControllerKind::Zero => "zero",
         }
+    }
+
+    /// Whether this controller runs with the robot's base held fixed in the world.
+    pub fn holds_base(self) -> bool {
+        self == ControllerKind::PolicyBaseHeld
     }
 
     /// A label for tables and plots.
     pub fn title(self) -> &'static str {
         match self {
             ControllerKind::Policy => "policy",
+            ControllerKind::PolicyBaseHeld => "policy, base held",
             ControllerKind::ArmIk => "IK baseline (arm only)",
             ControllerKind::Zero => "zero action",
         }
@@ -295,7 +305,7 @@ impl<'a> AnyController<'a> {
         env: &PoseTrackingEnv,
     ) -> Result<Self, String> {
         Ok(match kind {
-            ControllerKind::Policy => {
+            ControllerKind::Policy | ControllerKind::PolicyBaseHeld => {
                 let p = policy.ok_or("the policy controller needs a policy")?;
                 check_dims(p, env)?;
                 AnyController::Policy(PolicyController::new(p))
@@ -331,6 +341,7 @@ pub fn run_one(
     progress: &mut ProgressBar,
 ) -> Result<EvalRun, String> {
     let mut env = make_env(config, assets, setup, num_envs, seed)?;
+    env.set_hold_base(kind.holds_base());
     let mut c = AnyController::new(kind, policy, &env)?;
     let records = eval::run(&mut env, &mut c, commands, |done, _| progress.update(done));
     Ok(EvalRun {

@@ -237,6 +237,9 @@ pub fn markdown(res: &Results) -> String {
             head.push("policy ori [°] mean / median / p90".into());
             head.push("policy failed".into());
         }
+        if has(ControllerKind::PolicyBaseHeld) {
+            head.push("policy, base held pos [cm] / ori [°] (failed)".into());
+        }
         if has(ControllerKind::ArmIk) {
             head.push("IK baseline pos [cm] / ori [°] (failed)".into());
         }
@@ -269,7 +272,11 @@ pub fn markdown(res: &Results) -> String {
                     None => cells.extend(["—".into(), "—".into(), "—".into()]),
                 }
             }
-            for c in [ControllerKind::ArmIk, ControllerKind::Zero] {
+            for c in [
+                ControllerKind::PolicyBaseHeld,
+                ControllerKind::ArmIk,
+                ControllerKind::Zero,
+            ] {
                 if has(c) {
                     cells.push(match find(rows, c, m, "flat", None) {
                         Some(r) => format!(

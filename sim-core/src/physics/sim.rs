@@ -111,6 +111,8 @@ pub struct RobotSim {
     default_targets: Vec<f64>,
     /// Set by `reset`: the next step skips the stale contacts of its first physics step.
     just_reset: bool,
+    /// The base pose held fixed in the world (an evaluation ablation), re-taken at each reset.
+    held_base: Option<Isometry3<f64>>,
     /// A force held on one body (world frame) during the coming control step, then cleared.
     external_force: Option<(usize, Vector3<f64>)>,
     /// Nominal mass properties per body, so added mass is always relative to the model.
@@ -279,6 +281,7 @@ impl RobotSim {
             default_targets: robot.default_positions(),
             external_force: None,
             just_reset: true,
+            held_base: None,
             nominal_mass,
             state: RobotState::new(n, robot.feet.len()),
         };
@@ -356,6 +359,38 @@ impl RobotSim {
             }
         }
         self.world.step();
+        if let Some(pose) = self.held_base {
+            self.place_base(&pose);
+        }
+    }
+
+    /// Holds the base at its current pose (and at each reset's pose) with zero velocity, so
+    /// only the joints move: the "base held" ablation of whole-body motion. The legs still
+    /// touch the ground but cannot move the base.
+    pub fn set_hold_base(&mut self, hold: bool) {
+        self.held_base = hold.then(|| self.body_pose(0));
+    }
+
+    pub fn holds_base(&self) -> bool {
+        self.held_base.is_some()
+    }
+
+    /// Puts the floating base at `pose` with zero velocity, joints unchanged.
+    fn place_base(&mut self, pose: &Isometry3<f64>) {
+        let root = self.bodies[0];
+        self.world.bodies[root].set_position(pose_to_glam(pose), true);
+        let mb = self
+            .world
+            .multibody_joints
+            .get_multibody_mut(self.multibody)
+            .expect("multibody exists");
+        // The free root joint's six coordinates come first in the generalized velocity.
+        mb.generalized_velocity_mut().rows_mut(0, 6).fill(0.0);
+        mb.forward_kinematics(&self.world.bodies, true);
+        mb.update_rigid_bodies(&mut self.world.bodies, true);
+        let rb = &mut self.world.bodies[root];
+        rb.set_linvel(Vector::ZERO, false);
+        rb.set_angvel(Vector::ZERO, false);
     }
 
     fn read_joints(&mut self) {
@@ -438,6 +473,9 @@ impl RobotSim {
         self.set_joint_state(q, qd);
         self.targets.copy_from_slice(&self.default_targets);
         self.just_reset = true;
+        if self.held_base.is_some() {
+            self.held_base = Some(*base_pose);
+        }
         self.state.tau.iter_mut().for_each(|t| *t = 0.0);
         self.refresh_state();
     }

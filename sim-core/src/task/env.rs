@@ -300,6 +300,11 @@ impl PoseTrackingEnv {
     pub fn sim(&self, i: usize) -> &RobotSim {
         &self.sims[i]
     }
+
+    /// Holds every robot's base fixed in the world (the evaluation's whole-body ablation).
+    pub fn set_hold_base(&mut self, hold: bool) {
+        self.sims.iter_mut().for_each(|s| s.set_hold_base(hold));
+    }
     /// Env `i`'s current command (env-world frame).
     pub fn target(&self, i: usize) -> Isometry3<f64> {
         self.tasks[i].target
