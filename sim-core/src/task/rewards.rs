@@ -253,7 +253,6 @@ mod tests {
         let c = RewardConfig::default();
         let z = [0.0; 18];
         let q = [0.0; 12];
-        let mut best = [0.5; 3];
         let m = StepMeasures {
             tracking_active: false,
             distances: [0.4; 3],
@@ -273,7 +272,7 @@ mod tests {
         };
         let mut out = [0.0; NUM_TERMS];
         for dt in [0.02, 0.01] {
-            best = [0.5; 3];
+            let mut best = [0.5; 3];
             compute(&c, &m, &mut best, 2.0, dt, &mut out);
             assert!((out[1] - 80.0 * 0.1).abs() < 1e-9, "dt {dt}: {}", out[1]);
             assert_eq!(best, [0.4; 3]);
