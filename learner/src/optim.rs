@@ -53,10 +53,14 @@ impl Adam {
         &self.params
     }
 
-    /// Forgets the moments of the parameter `name` (after it was set by hand). Returns whether
-    /// such a parameter exists.
-    pub fn reset_moments(&mut self, name: &str) -> bool {
-        match self.params.iter().position(|(n, _)| n == name) {
+    /// Forgets the moments of `param` (after it was set by hand). Returns whether `param` is
+    /// one of the optimized parameters (the same storage, not an equal copy).
+    pub fn reset_moments_of(&mut self, param: &Tensor) -> bool {
+        match self
+            .params
+            .iter()
+            .position(|(_, p)| p.data_ptr() == param.data_ptr())
+        {
             Some(i) => {
                 tch::no_grad(|| {
                     let _ = self.m[i].zero_();

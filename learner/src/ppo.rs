@@ -162,16 +162,11 @@ impl Ppo {
         tch::no_grad(|| {
             let _ = self.model.policy.log_std.fill_(std.ln());
         });
-        let name = self
-            .optimizer
-            .parameters()
-            .iter()
-            .find(|(_, t)| t.data_ptr() == self.model.policy.log_std.data_ptr())
-            .map(|(n, _)| n.clone())
-            .ok_or_else(|| {
-                Error::Config("the policy's log-std is not an optimized parameter".into())
-            })?;
-        self.optimizer.reset_moments(&name);
+        if !self.optimizer.reset_moments_of(&self.model.policy.log_std) {
+            return Err(Error::Config(
+                "the policy's log-std is not an optimized parameter".into(),
+            ));
+        }
         tracing::info!(std, "action noise std set by model.noise_std_override");
         Ok(())
     }

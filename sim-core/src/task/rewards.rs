@@ -196,6 +196,28 @@ mod tests {
         assert!((target_limit_violation(&[1.25, -1.5], &lim) - 0.75).abs() < 1e-12);
     }
 
+    /// A step with everything at rest and in range, no tracking, no termination; tests
+    /// override what they probe.
+    fn at_rest<'a>(foot_forces: &'a [f64], tau: &'a [f64]) -> StepMeasures<'a> {
+        StepMeasures {
+            tracking_active: false,
+            distances: [0.0; 3],
+            pos_err: 0.0,
+            rot_err: 0.0,
+            foot_forces,
+            leg_q: &[0.0; 12],
+            leg_q_init: &[0.0; 12],
+            tau,
+            qd: &[0.0; 18],
+            qd_prev: &[0.0; 18],
+            action: &[0.0; 18],
+            action_prev: &[0.0; 18],
+            targets: &[0.0; 18],
+            limits: &[(-1.0, 1.0); 18],
+            terminated: false,
+        }
+    }
+
     #[test]
     fn compute_weighs_and_scales_by_dt() {
         let c = RewardConfig::default();
@@ -206,26 +228,10 @@ mod tests {
             0.0,
             "a fresh command pays no progress"
         );
-        let forces = [50.0; 4];
-        let q = [0.0; 12];
-        let z = [0.0; 18];
-        let tau = [10.0; 18];
         let m = StepMeasures {
             tracking_active: true,
-            distances: [0.0; 3],
-            pos_err: 0.0,
-            rot_err: 0.0,
-            foot_forces: &forces,
-            leg_q: &q,
-            leg_q_init: &q,
-            tau: &tau,
-            qd: &z,
-            qd_prev: &z,
-            action: &z,
-            action_prev: &z,
-            targets: &z,
-            limits: &[(-1.0, 1.0); 18],
             terminated: true,
+            ..at_rest(&[50.0; 4], &[10.0; 18])
         };
         let mut out = [0.0; NUM_TERMS];
         let total = compute(&c, &m, &mut best, 2.0, 0.02, &mut out);
@@ -251,24 +257,9 @@ mod tests {
     #[test]
     fn progress_is_paid_in_metres_not_per_second() {
         let c = RewardConfig::default();
-        let z = [0.0; 18];
-        let q = [0.0; 12];
         let m = StepMeasures {
-            tracking_active: false,
             distances: [0.4; 3],
-            pos_err: 0.0,
-            rot_err: 0.0,
-            foot_forces: &[0.0; 4],
-            leg_q: &q,
-            leg_q_init: &q,
-            tau: &z,
-            qd: &z,
-            qd_prev: &z,
-            action: &z,
-            action_prev: &z,
-            targets: &z,
-            limits: &[(-1.0, 1.0); 18],
-            terminated: false,
+            ..at_rest(&[0.0; 4], &[0.0; 18])
         };
         let mut out = [0.0; NUM_TERMS];
         for dt in [0.02, 0.01] {
