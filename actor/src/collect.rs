@@ -17,6 +17,8 @@ pub struct Collector {
     seq: u64,
     rng: ChaCha8Rng,
     chunk: Chunk,
+    /// One step's actions for the env (`[num_envs × action_dim]`), reused across steps.
+    actions: Vec<f32>,
 }
 
 impl Collector {
@@ -27,6 +29,7 @@ impl Collector {
             seq: 0,
             rng: ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_AC70),
             chunk: Chunk::zeros(layout, actor_id, 0, 0),
+            actions: vec![0f32; layout.num_envs * layout.action_dim],
         }
     }
 
@@ -43,6 +46,7 @@ impl Collector {
         let l = self.layout;
         let (n, od, cd, ad) = (l.num_envs, l.obs_dim, l.critic_obs_dim, l.action_dim);
         let c = &mut self.chunk;
+        let actions = &mut self.actions;
         c.actor_id = self.actor_id;
         c.chunk_seq = self.seq;
         c.policy_version = version;
@@ -50,19 +54,18 @@ impl Collector {
         c.stats = EpisodeStats::default();
         c.action_std =
             ActionStd::Shared(Vec::<f32>::try_from(policy.std().to_device(Device::Cpu))?);
-        let mut actions = vec![0f32; n * ad];
         for t in 0..l.steps {
             c.obs[t * n * od..(t + 1) * n * od].copy_from_slice(env.observations());
             c.critic_obs[t * n * cd..(t + 1) * n * cd].copy_from_slice(env.critic_observations());
             let obs = Tensor::from_slice(env.observations()).view([n as i64, od as i64]);
             let out = policy.act_with_rng(&obs, &mut self.rng);
-            out.actions.copy_data(&mut actions, n * ad);
-            c.actions[t * n * ad..(t + 1) * n * ad].copy_from_slice(&actions);
+            out.actions.copy_data(actions, n * ad);
+            c.actions[t * n * ad..(t + 1) * n * ad].copy_from_slice(actions);
             out.log_prob
                 .copy_data(&mut c.log_probs[t * n..(t + 1) * n], n);
             out.mean
                 .copy_data(&mut c.action_mean[t * n * ad..(t + 1) * n * ad], n * ad);
-            let step = env.step(&actions);
+            let step = env.step(actions);
             c.rewards[t * n..(t + 1) * n].copy_from_slice(step.rewards);
             for i in 0..n {
                 c.terminated[t * n + i] = step.terminated[i] != 0;

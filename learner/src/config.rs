@@ -65,8 +65,9 @@ pub struct ModelConfig {
     pub critic_obs_normalization: bool,
     /// Sets the action noise std to this value when training starts or resumes (not saved as
     /// config state; the std stays learnable). For resuming a run whose noise stalled: under
-    /// Adam a log-std moves at most one learning rate per step, so at the adaptive schedule's
-    /// 1e-5 floor it is effectively frozen (docs/RESULTS.md, training run 2).
+    /// Adam a log-std moves at most about one learning rate per step, so at the small rates
+    /// the adaptive rule settles on for a large policy it barely moves (docs/RESULTS.md,
+    /// training runs 2 and 3).
     pub noise_std_override: Option<f64>,
 }
 

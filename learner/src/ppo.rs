@@ -106,6 +106,12 @@ pub struct UpdateStats {
     pub critic_grad_norm: f64,
     /// Learning rate after the update.
     pub learning_rate: f64,
+    /// Mean and largest learning rate of the mini-batch steps taken in this update. The
+    /// adaptive rule changes the rate before every step, so within one update it climbs from
+    /// where the last one ended while the KL is small and falls once it is large: the rate after
+    /// the update (above) is the low end of that ramp, not the size of the steps taken.
+    pub step_learning_rate_mean: f64,
+    pub step_learning_rate_max: f64,
     pub mean_action_std: f64,
     pub num_mini_batches: usize,
     pub timings: UpdateTimings,
@@ -331,6 +337,7 @@ impl Ppo {
         let mut perm = self.permutation(batch as usize, rollout.device());
         let mut sums = [0f64; 7]; // surrogate, value, entropy, kl, clipfrac, actor gn, critic gn
         let mut n_mb = 0usize;
+        let (mut lr_sum, mut lr_max) = (0f64, 0f64);
         for epoch in 0..cfg.num_learning_epochs {
             if epoch > 0 && cfg.reshuffle_each_epoch {
                 perm = self.permutation(batch as usize, rollout.device());
@@ -401,6 +408,8 @@ impl Ppo {
                     (gn, gn)
                 };
                 self.optimizer.step(self.learning_rate);
+                lr_sum += self.learning_rate;
+                lr_max = lr_max.max(self.learning_rate);
                 let t4 = Instant::now();
 
                 let clip_frac = tch::no_grad(|| {
@@ -447,6 +456,8 @@ impl Ppo {
             actor_grad_norm: sums[5] / k,
             critic_grad_norm: sums[6] / k,
             learning_rate: self.learning_rate,
+            step_learning_rate_mean: lr_sum / k,
+            step_learning_rate_max: lr_max,
             mean_action_std: self.model.policy.std().mean(Kind::Float).double_value(&[]),
             num_mini_batches: n_mb,
             timings: UpdateTimings {

@@ -75,6 +75,7 @@ fn learns_from_data_collected_by_a_lagging_policy() {
     let mut behaviour = snapshot(&ppo);
     let mut o = env.reset();
     let mut first_kl = None;
+    let mut ramped = false;
     for it in 0..70 {
         rollout.clear();
         for t in 0..spec.num_steps {
@@ -118,6 +119,20 @@ fn learns_from_data_collected_by_a_lagging_policy() {
         if it == 1 {
             first_kl = Some(stats.kl);
         }
+        let p = &cfg.ppo;
+        assert!(
+            p.lr_min <= stats.step_learning_rate_mean
+                && stats.step_learning_rate_mean <= stats.step_learning_rate_max
+                && stats.step_learning_rate_max <= p.lr_max,
+            "step learning rates {} (mean) / {} (max) outside [{}, {}]",
+            stats.step_learning_rate_mean,
+            stats.step_learning_rate_max,
+            p.lr_min,
+            p.lr_max
+        );
+        // The adaptive rule moves the rate within an update: the rate left at the end is not
+        // always the largest one stepped with.
+        ramped |= stats.step_learning_rate_max > stats.learning_rate;
         behaviour = lagged;
     }
     let mut eval_env = PointMass::new(64, 999);
@@ -127,6 +142,10 @@ fn learns_from_data_collected_by_a_lagging_policy() {
     assert!(
         first_kl.unwrap() > 0.0,
         "behaviour and current policy should differ when lagging"
+    );
+    assert!(
+        ramped,
+        "no update stepped with a larger rate than the one it ended on"
     );
     assert!(
         trained > -15.0 && trained > random + 35.0,

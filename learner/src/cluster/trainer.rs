@@ -342,6 +342,8 @@ impl Trainer {
             ("policy/behaviour_kl", update.behaviour_kl),
             ("policy/clip_fraction", update.clip_fraction),
             ("policy/learning_rate", update.learning_rate),
+            ("policy/step_lr_mean", update.step_learning_rate_mean),
+            ("policy/step_lr_max", update.step_learning_rate_max),
             ("policy/action_std", update.mean_action_std),
             ("perf/wait_s", wait_s),
             ("perf/update_s", update_s),
