@@ -145,6 +145,10 @@ pub struct PpoConfig {
     pub entropy_coef: f64,
     /// Initial learning rate (the adaptive schedule changes it; the current value is checkpointed).
     pub learning_rate: f64,
+    /// A fixed learning rate for the critic alone; unset, the critic steps with the actor's
+    /// (adaptive) rate as in rsl_rl. The adaptive rule sizes steps by the *policy's* KL, and
+    /// when that holds the rate near 1e-5 the value function cannot follow its targets.
+    pub critic_learning_rate: Option<f64>,
     pub schedule: LrSchedule,
     pub desired_kl: f64,
     /// Bounds and factor of the adaptive rule (rsl_rl hard-codes 1e-5, 1e-2, 1.5).
@@ -178,6 +182,7 @@ impl Default for PpoConfig {
             use_clipped_value_loss: true,
             entropy_coef: 0.005,
             learning_rate: 1e-3,
+            critic_learning_rate: None,
             schedule: LrSchedule::Adaptive,
             desired_kl: 0.01,
             lr_min: 1e-5,
@@ -240,6 +245,11 @@ impl PpoConfig {
             self.learning_rate > 0.0 && self.learning_rate.is_finite(),
             || format!("ppo.learning_rate must be > 0, got {}", self.learning_rate),
         )?;
+        if let Some(lr) = self.critic_learning_rate {
+            check(lr > 0.0 && lr.is_finite(), || {
+                format!("ppo.critic_learning_rate must be > 0, got {lr}")
+            })?;
+        }
         if self.schedule == LrSchedule::Adaptive {
             check(self.desired_kl > 0.0, || {
                 format!(

@@ -82,17 +82,24 @@ impl Adam {
     /// One Adam step with learning rate `lr` on the gradients currently held by the parameters.
     /// Parameters without a gradient are skipped, as in torch.
     pub fn step(&mut self, lr: f64) {
+        self.step_each(|_| lr)
+    }
+
+    /// One Adam step where parameter `i` (in construction order) uses learning rate `lr_of(i)`:
+    /// parameter groups, as torch's optimizers have them.
+    pub fn step_each(&mut self, lr_of: impl Fn(usize) -> f64) {
         tch::no_grad(|| {
             self.step += 1;
             let t = self.step as i32;
             let bias_correction1 = 1.0 - self.beta1.powi(t);
             let bias_correction2_sqrt = (1.0 - self.beta2.powi(t)).sqrt();
-            let step_size = lr / bias_correction1;
-            for ((_, p), (m, v)) in self
+            for (i, ((_, p), (m, v))) in self
                 .params
                 .iter()
                 .zip(self.m.iter_mut().zip(self.v.iter_mut()))
+                .enumerate()
             {
+                let step_size = lr_of(i) / bias_correction1;
                 let g = p.grad();
                 if !g.defined() {
                     continue;

@@ -407,7 +407,14 @@ impl Ppo {
                     let gn = clip_grad_norm(self.optimizer.parameters(), cfg.max_grad_norm);
                     (gn, gn)
                 };
-                self.optimizer.step(self.learning_rate);
+                // The optimizer holds the actor's parameters first, then the critic's.
+                let n_actor = self.actor_params.len();
+                let (lr_actor, lr_critic) = (
+                    self.learning_rate,
+                    cfg.critic_learning_rate.unwrap_or(self.learning_rate),
+                );
+                self.optimizer
+                    .step_each(|i| if i < n_actor { lr_actor } else { lr_critic });
                 lr_sum += self.learning_rate;
                 lr_max = lr_max.max(self.learning_rate);
                 let t4 = Instant::now();

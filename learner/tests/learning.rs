@@ -166,3 +166,55 @@ fn fresh_data_has_unit_ratio() {
     assert!(log.update.kl.abs() < 1e-6, "kl {}", log.update.kl);
     assert_eq!(log.update.clip_fraction, 0.0);
 }
+
+/// `ppo.critic_learning_rate` steps the critic at its own fixed rate and leaves the actor on
+/// the schedule's. One update of one mini-batch is one Adam step from zero moments, which moves
+/// every parameter with a non-zero gradient by exactly its learning rate.
+#[test]
+fn critic_learning_rate_applies_to_the_critic_only() {
+    tch::set_num_threads(1);
+    let largest_change = |critic_lr: Option<f64>| {
+        let mut cfg = common::small_config(7);
+        cfg.ppo.num_learning_epochs = 1;
+        cfg.ppo.num_mini_batches = 1;
+        cfg.ppo.schedule = learner::config::LrSchedule::Fixed;
+        cfg.ppo.learning_rate = 1e-6;
+        cfg.ppo.critic_learning_rate = critic_lr;
+        let mut runner = OnPolicyRunner::new(PointMass::new(8, 7), cfg, None).unwrap();
+        let snapshot = |params: Vec<(String, Tensor)>| -> Vec<Tensor> {
+            params.iter().map(|(_, p)| p.detach().copy()).collect()
+        };
+        let actor0 = snapshot(runner.ppo.model.actor_parameters());
+        let critic0 = snapshot(runner.ppo.model.critic_parameters());
+        runner.iterate().unwrap();
+        let max_delta = |before: &[Tensor], after: Vec<(String, Tensor)>| {
+            before
+                .iter()
+                .zip(after)
+                .map(|(b, (_, a))| (a.detach() - b).abs().max().double_value(&[]))
+                .fold(0.0, f64::max)
+        };
+        (
+            max_delta(&actor0, runner.ppo.model.actor_parameters()),
+            max_delta(&critic0, runner.ppo.model.critic_parameters()),
+        )
+    };
+    let (actor, critic) = largest_change(None);
+    assert!(
+        (actor - 1e-6).abs() < 1e-7,
+        "shared rate: actor moved {actor}"
+    );
+    assert!(
+        (critic - 1e-6).abs() < 1e-7,
+        "shared rate: critic moved {critic}"
+    );
+    let (actor, critic) = largest_change(Some(1e-2));
+    assert!(
+        (actor - 1e-6).abs() < 1e-7,
+        "own critic rate: actor moved {actor}"
+    );
+    assert!(
+        (critic - 1e-2).abs() < 1e-4,
+        "own critic rate: critic moved {critic}"
+    );
+}

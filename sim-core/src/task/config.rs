@@ -161,6 +161,9 @@ pub struct RewardConfig {
     pub tracking_kernel: TrackingKernel,
     pub tracking: Term,
     pub progress: Term,
+    /// Mean keypoint distance [m] at every step (a rate); `sigma` unused. Not in the paper
+    /// (default weight 0); training run 4 uses a negative weight as a dense shaping term.
+    pub keypoint_distance: Term,
     /// Feet contact force: Σ max(F − threshold, 0) when all feet touch; `sigma` unused.
     pub feet_contact_force: Term,
     pub feet_contact_threshold: f64,
@@ -184,6 +187,7 @@ impl Default for RewardConfig {
             tracking_kernel: TrackingKernel::Keypoints,
             tracking: Term::new(13.0, 0.05),
             progress: Term::new(80.0, 0.0),
+            keypoint_distance: Term::new(0.0, 0.0),
             feet_contact_force: Term::new(0.015, 0.0),
             feet_contact_threshold: 1.0,
             initial_leg_joints: Term::new(0.4, 0.05),

@@ -4,9 +4,10 @@
 use super::config::{RewardConfig, TrackingKernel};
 
 /// The terms in logging order.
-pub const TERM_NAMES: [&str; 9] = [
+pub const TERM_NAMES: [&str; 10] = [
     "tracking",
     "progress",
+    "keypoint_distance",
     "feet_contact_force",
     "initial_leg_joints",
     "joint_torque",
@@ -21,7 +22,7 @@ pub const NUM_TERMS: usize = TERM_NAMES.len();
 /// of distance gains (its total over a command is the metres gained, whatever the control
 /// rate; scaled by 0.02 s it paid ≈ 1 per command against ≈ 55 for standing and the policy
 /// never left its stance), and termination is a one-off event.
-const NOT_RATES: [usize; 2] = [1, 8];
+const NOT_RATES: [usize; 2] = [1, 9];
 
 /// Tracking kernel on keypoint distances: (1/T_r) Σ_k exp(−d_k/σ). Decreases with the error.
 pub fn tracking_keypoints(distances: &[f64; 3], sigma: f64, window: f64) -> f64 {
@@ -47,6 +48,14 @@ pub fn progress(distances: &[f64; 3], best: &mut [f64; 3]) -> f64 {
         }
     }
     r / 3.0
+}
+
+/// Mean keypoint distance [m]: a dense term, paid at every step of a command (not only in the
+/// tracking window). Not in the paper (default weight 0). With a negative weight its gradient
+/// does not vanish with the error as the exponential kernel's does (exp(−d/σ) is flat at
+/// d ≫ σ), and unlike progress it cannot be earned by jitter: it is a function of the state.
+pub fn keypoint_distance(distances: &[f64; 3]) -> f64 {
+    distances.iter().sum::<f64>() / 3.0
 }
 
 /// Σ_i max(F_i − threshold, 0), only when every foot is in contact (F_i > threshold).
@@ -122,6 +131,7 @@ pub fn compute(
     let raw = [
         tracking,
         progress(&m.distances, best),
+        keypoint_distance(&m.distances),
         feet_contact_force(m.foot_forces, c.feet_contact_threshold),
         initial_leg_joints(m.leg_q, m.leg_q_init, c.initial_leg_joints.sigma),
         sum_sq(m.tau.iter().copied()),
@@ -133,6 +143,7 @@ pub fn compute(
     let weights = [
         c.tracking.weight,
         c.progress.weight,
+        c.keypoint_distance.weight,
         c.feet_contact_force.weight,
         c.initial_leg_joints.weight,
         c.joint_torque.weight,
@@ -237,12 +248,16 @@ mod tests {
         let total = compute(&c, &m, &mut best, 2.0, 0.02, &mut out);
         assert!((out[0] - 13.0 * 1.5 * 0.02).abs() < 1e-12);
         assert_eq!(out[1], 0.0, "no improvement on a best of 0");
-        assert!((out[2] - 0.015 * 4.0 * 49.0 * 0.02).abs() < 1e-12);
-        assert!((out[3] - 0.4 * 12.0 * 0.02).abs() < 1e-12);
-        assert!((out[4] - (-3e-5) * 18.0 * 100.0 * 0.02).abs() < 1e-12);
+        assert_eq!(
+            out[2], 0.0,
+            "the dense distance term is off by default (the paper)"
+        );
+        assert!((out[3] - 0.015 * 4.0 * 49.0 * 0.02).abs() < 1e-12);
+        assert!((out[4] - 0.4 * 12.0 * 0.02).abs() < 1e-12);
+        assert!((out[5] - (-3e-5) * 18.0 * 100.0 * 0.02).abs() < 1e-12);
         assert!((total - out.iter().sum::<f64>()).abs() < 1e-12);
         // The paper has no termination penalty: its default weight is 0, and it is per event.
-        assert_eq!(out[8], 0.0);
+        assert_eq!(out[9], 0.0);
         let c = RewardConfig {
             termination: crate::task::config::Term {
                 weight: -10.0,
@@ -251,7 +266,7 @@ mod tests {
             ..RewardConfig::default()
         };
         compute(&c, &m, &mut best, 2.0, 0.02, &mut out);
-        assert_eq!(out[8], -10.0);
+        assert_eq!(out[9], -10.0);
     }
 
     #[test]
@@ -268,5 +283,36 @@ mod tests {
             assert!((out[1] - 80.0 * 0.1).abs() < 1e-9, "dt {dt}: {}", out[1]);
             assert_eq!(best, [0.4; 3]);
         }
+    }
+
+    #[test]
+    fn keypoint_distance_is_a_dense_rate_outside_the_window_too() {
+        let c = RewardConfig {
+            keypoint_distance: crate::task::config::Term {
+                weight: -10.0,
+                sigma: 0.0,
+            },
+            ..RewardConfig::default()
+        };
+        let mut out = [0.0; NUM_TERMS];
+        let mut paid = Vec::new();
+        for d in [0.1, 0.4, 0.9] {
+            let m = StepMeasures {
+                tracking_active: false,
+                distances: [d, 2.0 * d, 3.0 * d],
+                ..at_rest(&[0.0; 4], &[0.0; 18])
+            };
+            for dt in [0.02, 0.01] {
+                let mut best = [f64::INFINITY; 3];
+                compute(&c, &m, &mut best, 2.0, dt, &mut out);
+                assert!(
+                    (out[2] - (-10.0) * 2.0 * d * dt).abs() < 1e-12,
+                    "d {d}, dt {dt}: {}",
+                    out[2]
+                );
+            }
+            paid.push(out[2]);
+        }
+        assert!(paid[0] > paid[1] && paid[1] > paid[2], "{paid:?}");
     }
 }
