@@ -349,3 +349,64 @@ fn evaluation_scores_every_command_and_ik_beats_standing_still() {
     let (a, b) = (eval::summarize(&r_ik), eval::summarize(&r_zero));
     assert!(a.pos_mean_cm < b.pos_mean_cm, "IK {a:?} vs zero {b:?}");
 }
+
+/// Every queued command is recorded exactly once, scored or failed, even when an episode fails
+/// on a command boundary. With a one-step command period every step is a boundary, so every
+/// failure lands on one (an evaluation once lost the command drawn at such a step).
+#[test]
+fn queued_commands_are_each_recorded_once_when_episodes_fail_on_a_boundary() {
+    let mut config = quiet_task();
+    config.command_period = 0.02;
+    config.tracking_window = 0.02;
+    config.episode_length = 2.0;
+    let n_envs = 2;
+    let mut env = make_env(&[TerrainKind::Flat], config, n_envs);
+    let per_env = 300;
+    for i in 0..n_envs {
+        let commands = (0..per_env).map(|k| (i * per_env + k, Isometry3::identity()));
+        env.queue_commands(i, commands);
+    }
+    // Leg targets far off their stance: the robot collapses onto its knees or base.
+    let mut actions = vec![0.0f32; n_envs * 18];
+    for (j, a) in actions.iter_mut().enumerate() {
+        if j % 18 < 12 {
+            *a = if j % 3 == 2 { 8.0 } else { -8.0 };
+        }
+    }
+    let mut records = Vec::new();
+    let mut ends = Vec::new();
+    for _ in 0..2000 {
+        env.step(&actions);
+        records.extend(env.drain_command_records());
+        ends.extend(env.drain_finished());
+        if (0..n_envs).all(|i| env.queued(i) == 0) {
+            break;
+        }
+    }
+    assert!(
+        (0..n_envs).all(|i| env.queued(i) == 0),
+        "queues not drained"
+    );
+    let failures = ends.iter().filter(|e| e.end != EpisodeEnd::TimeOut).count();
+    assert!(
+        failures > 0,
+        "no episode failed: the test would prove nothing"
+    );
+    let mut counts = std::collections::HashMap::new();
+    for r in &records {
+        if let Some(id) = r.id {
+            *counts.entry(id).or_insert(0usize) += 1;
+        }
+    }
+    // The commands still running at the end are not recorded yet: one per env at most.
+    let missing: Vec<usize> = (0..n_envs * per_env)
+        .filter(|id| !counts.contains_key(id))
+        .collect();
+    assert!(
+        missing.len() <= n_envs,
+        "{} queued commands never recorded ({failures} failed episodes): {:?}",
+        missing.len(),
+        &missing[..missing.len().min(10)]
+    );
+    assert!(counts.values().all(|&c| c == 1), "a command recorded twice");
+}

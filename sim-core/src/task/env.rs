@@ -677,7 +677,10 @@ fn step_env(
             col: task.col,
             added_mass: task.added_mass,
         });
-        if task.step < d.episode_steps {
+        // Not when the episode ends on this very step (a failure on a command boundary): the
+        // command would be drawn, never run and never recorded — lost from an evaluation's
+        // queue. The reset draws the next one instead.
+        if task.step < d.episode_steps && end.is_none() {
             new_command(ctx, sim, task, rng);
         }
     }
