@@ -199,22 +199,16 @@ fn critic_learning_rate_applies_to_the_critic_only() {
             max_delta(&critic0, runner.ppo.model.critic_parameters()),
         )
     };
+    let near = |what: &str, got: f64, want: f64, tol: f64| {
+        assert!(
+            (got - want).abs() < tol,
+            "{what} moved {got}, expected {want}"
+        );
+    };
     let (actor, critic) = largest_change(None);
-    assert!(
-        (actor - 1e-6).abs() < 1e-7,
-        "shared rate: actor moved {actor}"
-    );
-    assert!(
-        (critic - 1e-6).abs() < 1e-7,
-        "shared rate: critic moved {critic}"
-    );
+    near("shared rate: actor", actor, 1e-6, 1e-7);
+    near("shared rate: critic", critic, 1e-6, 1e-7);
     let (actor, critic) = largest_change(Some(1e-2));
-    assert!(
-        (actor - 1e-6).abs() < 1e-7,
-        "own critic rate: actor moved {actor}"
-    );
-    assert!(
-        (critic - 1e-2).abs() < 1e-4,
-        "own critic rate: critic moved {critic}"
-    );
+    near("own critic rate: actor", actor, 1e-6, 1e-7);
+    near("own critic rate: critic", critic, 1e-2, 1e-4);
 }
