@@ -149,6 +149,11 @@ pub struct PpoConfig {
     /// (adaptive) rate as in rsl_rl. The adaptive rule sizes steps by the *policy's* KL, and
     /// when that holds the rate near 1e-5 the value function cannot follow its targets.
     pub critic_learning_rate: Option<f64>,
+    /// Updates (counted from the policy's first, `num_updates` 0) in which only the critic
+    /// steps: the actor's rate is 0 and the adaptive rule holds still. For a policy warm-started
+    /// by imitation (`wbc pretrain`), whose fresh critic would otherwise turn noise into
+    /// advantages and erase what was imitated before the values mean anything.
+    pub actor_warmup_updates: u64,
     pub schedule: LrSchedule,
     pub desired_kl: f64,
     /// Bounds and factor of the adaptive rule (rsl_rl hard-codes 1e-5, 1e-2, 1.5).
@@ -183,6 +188,7 @@ impl Default for PpoConfig {
             entropy_coef: 0.005,
             learning_rate: 1e-3,
             critic_learning_rate: None,
+            actor_warmup_updates: 0,
             schedule: LrSchedule::Adaptive,
             desired_kl: 0.01,
             lr_min: 1e-5,

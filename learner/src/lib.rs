@@ -8,6 +8,7 @@
 //! - [`optim`]: Adam with inspectable (checkpointable) moments; gradient clipping.
 //! - [`checkpoint`]: exact-resume checkpoints, atomic writes, checksums, keep-last-K.
 //! - [`export`]: deployment bundle (TorchScript, ONNX, safetensors, manifest).
+//! - [`imitation`]: DAgger warm start of the policy from a model-based expert (`wbc pretrain`).
 //! - [`env`], [`tasks`], [`runner`]: a local on-policy loop over a vectorised env trait and two
 //!   small tasks used by the tests and the `ppo-demo` example.
 //!
@@ -19,6 +20,7 @@ pub mod env;
 pub mod error;
 pub mod eval;
 pub mod export;
+pub mod imitation;
 pub mod model;
 pub mod onnx;
 pub mod optim;

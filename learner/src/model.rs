@@ -101,7 +101,7 @@ impl Mlp {
     }
 
     /// `(name, tensor)` pairs with Sequential numbering under `prefix`.
-    fn named(&self, prefix: &str) -> Vec<(String, Tensor)> {
+    pub(crate) fn named(&self, prefix: &str) -> Vec<(String, Tensor)> {
         let mut v = Vec::new();
         for (i, l) in self.layers.iter().enumerate() {
             v.push((

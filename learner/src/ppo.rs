@@ -338,6 +338,7 @@ impl Ppo {
         let mut sums = [0f64; 7]; // surrogate, value, entropy, kl, clipfrac, actor gn, critic gn
         let mut n_mb = 0usize;
         let (mut lr_sum, mut lr_max) = (0f64, 0f64);
+        let actor_frozen = self.num_updates < cfg.actor_warmup_updates;
         for epoch in 0..cfg.num_learning_epochs {
             if epoch > 0 && cfg.reshuffle_each_epoch {
                 perm = self.permutation(batch as usize, rollout.device());
@@ -374,7 +375,7 @@ impl Ppo {
                         .mean(Kind::Float)
                         .double_value(&[])
                 });
-                if cfg.schedule == LrSchedule::Adaptive {
+                if cfg.schedule == LrSchedule::Adaptive && !actor_frozen {
                     self.learning_rate = adaptive_learning_rate(self.learning_rate, kl, &cfg);
                 }
 
@@ -410,13 +411,17 @@ impl Ppo {
                 // The optimizer holds the actor's parameters first, then the critic's.
                 let n_actor = self.actor_params.len();
                 let (lr_actor, lr_critic) = (
-                    self.learning_rate,
+                    if actor_frozen {
+                        0.0
+                    } else {
+                        self.learning_rate
+                    },
                     cfg.critic_learning_rate.unwrap_or(self.learning_rate),
                 );
                 self.optimizer
                     .step_each(|i| if i < n_actor { lr_actor } else { lr_critic });
-                lr_sum += self.learning_rate;
-                lr_max = lr_max.max(self.learning_rate);
+                lr_sum += lr_actor;
+                lr_max = lr_max.max(lr_actor);
                 let t4 = Instant::now();
 
                 let clip_frac = tch::no_grad(|| {

@@ -212,3 +212,46 @@ fn critic_learning_rate_applies_to_the_critic_only() {
     near("own critic rate: actor", actor, 1e-6, 1e-7);
     near("own critic rate: critic", critic, 1e-2, 1e-4);
 }
+
+/// With `actor_warmup_updates = 2` the first two updates move the critic only and leave the
+/// adaptive learning rate where it was; the third moves the actor too.
+#[test]
+fn actor_warmup_updates_step_the_critic_alone() {
+    tch::set_num_threads(1);
+    let mut cfg = common::small_config(11);
+    cfg.ppo.actor_warmup_updates = 2;
+    let lr0 = cfg.ppo.learning_rate;
+    let mut runner = OnPolicyRunner::new(PointMass::new(8, 11), cfg, None).unwrap();
+    let snapshot = |params: Vec<(String, Tensor)>| -> Vec<Tensor> {
+        params.iter().map(|(_, p)| p.detach().copy()).collect()
+    };
+    let moved = |before: &[Tensor], after: Vec<(String, Tensor)>| {
+        before
+            .iter()
+            .zip(after)
+            .map(|(b, (_, a))| (a.detach() - b).abs().max().double_value(&[]))
+            .fold(0.0, f64::max)
+    };
+    for update in 0..3 {
+        let actor = snapshot(runner.ppo.model.actor_parameters());
+        let critic = snapshot(runner.ppo.model.critic_parameters());
+        runner.iterate().unwrap();
+        let (da, dc) = (
+            moved(&actor, runner.ppo.model.actor_parameters()),
+            moved(&critic, runner.ppo.model.critic_parameters()),
+        );
+        assert!(dc > 0.0, "update {update}: the critic did not move");
+        if update < 2 {
+            assert_eq!(da, 0.0, "update {update}: the actor moved during warm-up");
+            assert_eq!(
+                runner.ppo.learning_rate, lr0,
+                "update {update}: rate changed"
+            );
+        } else {
+            assert!(
+                da > 0.0,
+                "update {update}: the actor did not move after warm-up"
+            );
+        }
+    }
+}

@@ -5,6 +5,7 @@
 use nalgebra::Isometry3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::task::commands::body_transform;
@@ -64,27 +65,36 @@ impl Controller for ArmIk {
         let q0 = robot.default_positions();
         let nj = q0.len();
         let scale = env.shared.config.action_scale;
-        for (i, (target, q_ref, offset)) in self.state.iter_mut().enumerate() {
-            let s = env.sim(i).state();
-            if *target != env.target(i) || q_ref.is_empty() {
-                *target = env.target(i);
-                *q_ref = q0.clone();
-                *offset = vec![0.0; nj];
-            }
-            let base = Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
-            let mut q = q_ref.clone();
-            q[..robot.group("legs").end].copy_from_slice(&s.q[..robot.group("legs").end]);
-            ik::solve(robot, &(base.inverse() * *target), &mut q, &self.config);
-            let a = &mut actions[i * nj..(i + 1) * nj];
-            a.iter_mut().for_each(|v| *v = 0.0);
-            for j in robot.group("arm") {
-                let e = q[j] - s.q[j];
-                if e.abs() < 0.05 {
-                    offset[j] = (offset[j] + 0.1 * e).clamp(-0.2, 0.2);
+        let legs = robot.group("legs").end;
+        let config = &self.config;
+        // Each env's solve is independent (up to 100 DLS iterations of the arm's kinematics),
+        // and costs more than a physics step: spread the envs over the rayon pool like the
+        // env step does.
+        self.state
+            .par_iter_mut()
+            .zip(actions.par_chunks_mut(nj))
+            .enumerate()
+            .for_each(|(i, ((target, q_ref, offset), a))| {
+                let s = env.sim(i).state();
+                if *target != env.target(i) || q_ref.is_empty() {
+                    *target = env.target(i);
+                    *q_ref = q0.clone();
+                    *offset = vec![0.0; nj];
                 }
-                a[j] = ((q[j] + offset[j] - q0[j]) / scale) as f32;
-            }
-        }
+                let base =
+                    Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
+                let mut q = q_ref.clone();
+                q[..legs].copy_from_slice(&s.q[..legs]);
+                ik::solve(robot, &(base.inverse() * *target), &mut q, config);
+                a.iter_mut().for_each(|v| *v = 0.0);
+                for j in robot.group("arm") {
+                    let e = q[j] - s.q[j];
+                    if e.abs() < 0.05 {
+                        offset[j] = (offset[j] + 0.1 * e).clamp(-0.2, 0.2);
+                    }
+                    a[j] = ((q[j] + offset[j] - q0[j]) / scale) as f32;
+                }
+            });
     }
 }
 

@@ -2,6 +2,7 @@
 //!
 //!   wbc train --local            learner + 2 actor processes on this machine (the 2-core mode)
 //!   wbc learner                  the learner alone (docker-compose, Kubernetes)
+//!   wbc pretrain                 imitate the arm IK expert (DAgger): a warm start for train
 //!   wbc export                   export the newest checkpoint as a deployment bundle
 //!   wbc config                   print the embedded default run config
 
@@ -66,6 +67,27 @@ enum Cmd {
         /// Shared token: `file:PATH` or `env:VAR`. Required to bind a non-loopback address.
         #[arg(long, env = "WBC_TOKEN_SOURCE")]
         token: Option<String>,
+    },
+    /// Start a run by imitation: DAgger of the arm-only IK controller into the policy, saved
+    /// as the run's iteration-0 checkpoint, from which `wbc train` continues with PPO.
+    Pretrain {
+        #[command(flatten)]
+        run: RunArgs,
+        /// Environments stepped together (on this process's rayon pool).
+        #[arg(long, default_value_t = 512)]
+        envs: usize,
+        /// DAgger rounds; the expert drives a share 0.5^round of the envs.
+        #[arg(long, default_value_t = 6)]
+        rounds: usize,
+        /// Control steps per round (50 Hz).
+        #[arg(long, default_value_t = 250)]
+        steps: usize,
+        /// Passes over the data set after each round.
+        #[arg(long, default_value_t = 4)]
+        epochs: usize,
+        /// Exploration noise std on the executed actions (action units).
+        #[arg(long, default_value_t = 0.3)]
+        noise: f64,
     },
     /// Export the newest valid checkpoint of a run as a deployment bundle.
     Export {
@@ -202,6 +224,92 @@ fn train(
     export(&config, &robot, &config.cluster.run_dir.join("export"))
 }
 
+/// `wbc pretrain`: DAgger from the IK expert, then the run's first checkpoint (iteration 0,
+/// its env steps counted as samples) and `pretrain.json` with the per-round figures.
+fn pretrain(
+    config: &RunConfig,
+    envs: usize,
+    imitation: &learner::imitation::ImitationConfig,
+) -> Result<()> {
+    let run_dir = &config.cluster.run_dir;
+    let mgr = CheckpointManager::new(run_dir.join("checkpoints"), config.train.runner.keep_last)?;
+    if !mgr.list()?.is_empty() {
+        return Err(anyhow!(
+            "{} already holds checkpoints; pretraining starts a run, so give it a new --run-dir",
+            run_dir.display()
+        ));
+    }
+    imitation.validate()?;
+    config.train.apply_process_settings();
+    // Env steps (rayon) and the regression (torch) take turns here rather than running side by
+    // side as actors and learner do, so torch may use every core.
+    if let Ok(n) = std::thread::available_parallelism() {
+        tch::set_num_threads(n.get() as i32);
+    }
+    let (dims, _) = learner::cluster::dims_of(config).map_err(|e| anyhow!(e))?;
+    let assets = config.sim.assets().map_err(|e| anyhow!(e))?;
+    let mut env = config
+        .sim
+        .make_env(&assets, envs, config.train.seed)
+        .map_err(|e| anyhow!(e))?;
+    let dims = learner::ModelDims {
+        obs_dim: dims.obs_dim,
+        critic_obs_dim: dims.critic_obs_dim,
+        action_dim: dims.action_dim,
+    };
+    let mut ppo = learner::Ppo::new(&config.train, dims)?;
+    let mut expert = sim_core::eval::ArmIk::new(envs);
+    eprintln!(
+        "pretraining: {} rounds x {} steps x {envs} envs, DAgger of the arm IK expert",
+        imitation.rounds, imitation.steps_per_round
+    );
+    let rounds = learner::imitation::imitate(
+        &mut env,
+        &mut expert,
+        &ppo.model.policy,
+        imitation,
+        |r| {
+            eprintln!(
+                "round {} (expert share {:.2}): {} samples, MSE on new states {:.4} -> {:.4} on all; \
+                 {} commands {:.1} cm / {:.1} deg, {}/{} episodes failed, {:.0} s",
+                r.round,
+                r.expert_fraction,
+                r.samples,
+                r.mse_new_states,
+                r.mse_after,
+                r.commands,
+                r.pos_error_cm,
+                r.ori_error_deg,
+                r.failed_episodes,
+                r.episodes,
+                r.seconds
+            )
+        },
+    )?;
+    ppo.num_updates = 0;
+    let mut ckpt = ppo.checkpoint(&config.train, 0)?;
+    ckpt.meta.total_env_steps = rounds.last().map_or(0, |r| r.env_steps);
+    ckpt.meta.runner_state = serde_json::json!({ "run_config_hash": config.hash() });
+    ckpt.env_state = b"{}".to_vec();
+    std::fs::create_dir_all(run_dir)?;
+    std::fs::write(run_dir.join("config.toml"), config.to_toml())?;
+    std::fs::write(
+        run_dir.join("pretrain.json"),
+        serde_json::to_string_pretty(&serde_json::json!({
+            "config": imitation,
+            "envs": envs,
+            "rounds": rounds,
+        }))?,
+    )?;
+    let path = mgr.save(&ckpt)?;
+    eprintln!(
+        "wrote {} (iteration 0); continue with `wbc train --local --run-dir {}`",
+        path.display(),
+        run_dir.display()
+    );
+    Ok(())
+}
+
 fn main() -> Result<()> {
     tracing_subscriber::fmt()
         .with_env_filter(
@@ -253,6 +361,25 @@ fn main() -> Result<()> {
                 tls: None,
             };
             train(config, security, None)
+        }
+        Cmd::Pretrain {
+            run,
+            envs,
+            rounds,
+            steps,
+            epochs,
+            noise,
+        } => {
+            let config = load_config(&run)?;
+            let imitation = learner::imitation::ImitationConfig {
+                rounds,
+                steps_per_round: steps,
+                epochs,
+                noise_std: noise,
+                seed: config.train.seed,
+                ..Default::default()
+            };
+            pretrain(&config, envs, &imitation)
         }
         Cmd::Export { run, out } => {
             let config = load_config(&run)?;

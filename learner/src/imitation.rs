@@ -1,0 +1,293 @@
+//! Imitation warm start: DAgger (Ross et al., 2011) of a model-based expert into the policy
+//! before PPO.
+//!
+//! On this project's 2-core budget (≈ 2.6 k samples/s, tens of millions of samples per session)
+//! PPO from a random policy plateaued far from the target (docs/RESULTS.md, runs 1–4). The
+//! arm-only IK baseline already reaches the commands it can reach; regressing the policy's mean
+//! onto its actions gives PPO a start that moves the arm, and PPO then has to learn only what
+//! IK cannot do (the legs, the base, not falling). Each round runs the env with a mix of the
+//! expert (probability β = 0.5^round per env) and the current policy, both with Gaussian
+//! exploration noise, labels every visited state with the expert's action, adds it to the data
+//! set, and fits the policy's mean to the whole set by mean squared error. The log-std, the
+//! critic and the normalisers are left alone: PPO sets the std (`model.noise_std_override`) and
+//! warms the critic up (`ppo.actor_warmup_updates`).
+
+use std::time::Instant;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+use sim_core::eval::Controller;
+use sim_core::task::{EpisodeEnd, PoseTrackingEnv};
+use tch::{Device, Kind, Tensor};
+
+use crate::error::{Error, Result};
+use crate::model::Policy;
+use crate::optim::Adam;
+
+#[derive(Clone, Debug, Serialize)]
+pub struct ImitationConfig {
+    pub rounds: usize,
+    /// Control steps per round, every env (50 Hz: 250 = 5 s).
+    pub steps_per_round: usize,
+    /// Passes over the whole data set after each round.
+    pub epochs: usize,
+    pub mini_batch: usize,
+    pub learning_rate: f64,
+    /// Oldest samples are overwritten beyond this many.
+    pub max_samples: usize,
+    /// Std of the Gaussian noise added to the executed action (policy action units), so the
+    /// data covers the states PPO's exploration will visit.
+    pub noise_std: f64,
+    pub seed: u64,
+}
+
+impl Default for ImitationConfig {
+    fn default() -> Self {
+        Self {
+            rounds: 6,
+            steps_per_round: 250,
+            epochs: 4,
+            mini_batch: 4096,
+            learning_rate: 1e-3,
+            max_samples: 1_000_000,
+            noise_std: 0.3,
+            seed: 0,
+        }
+    }
+}
+
+impl ImitationConfig {
+    pub fn validate(&self) -> Result<()> {
+        let bad = |what: &str| Err(Error::Config(format!("imitation: {what}")));
+        if self.rounds == 0 || self.steps_per_round == 0 || self.epochs == 0 {
+            return bad("rounds, steps per round and epochs must be >= 1");
+        }
+        if self.mini_batch == 0 || self.max_samples < self.mini_batch {
+            return bad("mini_batch must be >= 1 and <= max_samples");
+        }
+        if !(self.learning_rate > 0.0 && self.learning_rate.is_finite()) {
+            return bad("learning_rate must be finite and > 0");
+        }
+        if !(self.noise_std >= 0.0 && self.noise_std.is_finite()) {
+            return bad("noise_std must be finite and >= 0");
+        }
+        Ok(())
+    }
+}
+
+/// What one round measured. Command errors are those of the commands that ended during the
+/// round, whoever was driving (see `expert_fraction`).
+#[derive(Clone, Debug, Serialize)]
+pub struct RoundStats {
+    pub round: usize,
+    /// β: the share of envs the expert drove this round.
+    pub expert_fraction: f64,
+    /// Env steps so far, all rounds.
+    pub env_steps: u64,
+    /// Samples in the data set after this round.
+    pub samples: usize,
+    /// MSE of the policy against the expert on this round's new states, before training on
+    /// them: DAgger's measure of how well the policy imitates on its own distribution.
+    pub mse_new_states: f64,
+    /// MSE over the whole data set after the round's epochs.
+    pub mse_after: f64,
+    pub commands: usize,
+    pub pos_error_cm: f64,
+    pub ori_error_deg: f64,
+    pub episodes: usize,
+    pub failed_episodes: usize,
+    pub seconds: f64,
+}
+
+/// A fixed-capacity ring of (observation, expert action) rows.
+struct Dataset {
+    obs: Vec<f32>,
+    act: Vec<f32>,
+    obs_dim: usize,
+    act_dim: usize,
+    capacity: usize,
+    len: usize,
+    next: usize,
+}
+
+impl Dataset {
+    fn new(obs_dim: usize, act_dim: usize, capacity: usize) -> Self {
+        Self {
+            obs: Vec::new(),
+            act: Vec::new(),
+            obs_dim,
+            act_dim,
+            capacity,
+            len: 0,
+            next: 0,
+        }
+    }
+
+    fn push(&mut self, obs: &[f32], act: &[f32]) {
+        let (od, ad) = (self.obs_dim, self.act_dim);
+        if self.len < self.capacity {
+            self.obs.extend_from_slice(obs);
+            self.act.extend_from_slice(act);
+            self.len += 1;
+        } else {
+            self.obs[self.next * od..(self.next + 1) * od].copy_from_slice(obs);
+            self.act[self.next * ad..(self.next + 1) * ad].copy_from_slice(act);
+        }
+        self.next = (self.next + 1) % self.capacity;
+    }
+
+    fn tensors(&self, device: Device) -> (Tensor, Tensor) {
+        let n = self.len as i64;
+        (
+            Tensor::from_slice(&self.obs)
+                .view([n, self.obs_dim as i64])
+                .to_device(device),
+            Tensor::from_slice(&self.act)
+                .view([n, self.act_dim as i64])
+                .to_device(device),
+        )
+    }
+}
+
+fn mse(policy: &Policy, obs: &Tensor, act: &Tensor) -> f64 {
+    tch::no_grad(|| {
+        (policy.action_mean(obs) - act)
+            .square()
+            .mean(Kind::Float)
+            .double_value(&[])
+    })
+}
+
+/// Runs DAgger on `env` with `expert` as the teacher, training `policy`'s mean in place.
+/// `on_round` sees each round's figures as it ends.
+pub fn imitate(
+    env: &mut PoseTrackingEnv,
+    expert: &mut dyn Controller,
+    policy: &Policy,
+    config: &ImitationConfig,
+    mut on_round: impl FnMut(&RoundStats),
+) -> Result<Vec<RoundStats>> {
+    config.validate()?;
+    let (n, od, ad) = (env.num_envs(), env.obs_dim(), env.action_dim());
+    if (policy.obs_dim(), policy.action_dim()) != (od, ad) {
+        return Err(Error::Data(format!(
+            "policy is {}→{}, the env {od}→{ad}",
+            policy.obs_dim(),
+            policy.action_dim()
+        )));
+    }
+    let device = policy.device();
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+    let params = policy.mlp.named("actor");
+    let mut adam = Adam::new(params, 0.9, 0.999, 1e-8);
+    let mut data = Dataset::new(od, ad, config.max_samples);
+    let mut labels = vec![0f32; n * ad];
+    let mut executed = vec![0f32; n * ad];
+    let mut own = vec![0f32; n * ad];
+    let mut noise = vec![0f32; n * ad];
+    let mut env_steps = 0u64;
+    // Mini-batch permutations and the exploration noise come from torch's generator.
+    tch::manual_seed(config.seed as i64);
+    let mut history = Vec::new();
+    env.reset_all();
+    for round in 0..config.rounds {
+        let t0 = Instant::now();
+        let beta = 0.5f64.powi(round as i32);
+        let expert_drives: Vec<bool> = (0..n).map(|_| rng.random::<f64>() < beta).collect();
+        let (mut new_obs, mut new_act) = (Vec::new(), Vec::new());
+        let (mut pos, mut ori, mut commands) = (0.0, 0.0, 0usize);
+        let (mut episodes, mut failed) = (0usize, 0usize);
+        for _ in 0..config.steps_per_round {
+            let obs = env.observations();
+            expert.act(env, &mut labels);
+            let obs_t = Tensor::from_slice(obs)
+                .view([n as i64, od as i64])
+                .to_device(device);
+            policy
+                .act_inference(&obs_t)
+                .to_device(Device::Cpu)
+                .to_kind(Kind::Float)
+                .contiguous()
+                .copy_data(&mut own, n * ad);
+            (Tensor::randn([(n * ad) as i64], (Kind::Float, Device::Cpu)) * config.noise_std)
+                .copy_data(&mut noise, n * ad);
+            for i in 0..n {
+                let rows = i * ad..(i + 1) * ad;
+                let src = if expert_drives[i] {
+                    &labels[rows.clone()]
+                } else {
+                    &own[rows.clone()]
+                };
+                for ((e, &a), &z) in executed[rows.clone()]
+                    .iter_mut()
+                    .zip(src)
+                    .zip(&noise[rows.clone()])
+                {
+                    *e = a + z;
+                }
+                let o = &obs[i * od..(i + 1) * od];
+                data.push(o, &labels[rows.clone()]);
+                new_obs.extend_from_slice(o);
+                new_act.extend_from_slice(&labels[rows]);
+            }
+            env.step(&executed);
+            env_steps += n as u64;
+            for r in env.drain_command_records() {
+                if let Some((p, o)) = r.errors {
+                    pos += p;
+                    ori += o;
+                    commands += 1;
+                }
+            }
+            for e in env.drain_finished() {
+                episodes += 1;
+                failed += (e.end != EpisodeEnd::TimeOut) as usize;
+            }
+        }
+        let rows = (new_obs.len() / od) as i64;
+        let mse_new_states = mse(
+            policy,
+            &Tensor::from_slice(&new_obs)
+                .view([rows, od as i64])
+                .to_device(device),
+            &Tensor::from_slice(&new_act)
+                .view([rows, ad as i64])
+                .to_device(device),
+        );
+
+        let (obs_all, act_all) = data.tensors(device);
+        let len = data.len as i64;
+        let mb = config.mini_batch as i64;
+        for _ in 0..config.epochs {
+            let perm = Tensor::randperm(len, (Kind::Int64, device));
+            for b in 0..(len / mb).max(1) {
+                let idx = perm.narrow(0, b * mb, mb.min(len));
+                let loss = (policy.action_mean(&obs_all.index_select(0, &idx))
+                    - act_all.index_select(0, &idx))
+                .square()
+                .mean(Kind::Float);
+                adam.zero_grad();
+                loss.backward();
+                adam.step(config.learning_rate);
+            }
+        }
+        let stats = RoundStats {
+            round,
+            expert_fraction: beta,
+            env_steps,
+            samples: data.len,
+            mse_new_states,
+            mse_after: mse(policy, &obs_all, &act_all),
+            commands,
+            pos_error_cm: 100.0 * pos / commands.max(1) as f64,
+            ori_error_deg: ori / commands.max(1) as f64,
+            episodes,
+            failed_episodes: failed,
+            seconds: t0.elapsed().as_secs_f64(),
+        };
+        on_round(&stats);
+        history.push(stats);
+    }
+    Ok(history)
+}

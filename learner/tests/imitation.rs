@@ -1,0 +1,153 @@
+//! DAgger (`learner::imitation`) and `wbc pretrain` on the smoke config's small terrain grid.
+//!
+//! The expert here is a fixed linear map of the observation, so it is exactly learnable and the
+//! test measures the machinery (data aggregation, the β schedule, the regression), not whether
+//! an MLP can represent inverse kinematics.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use learner::checkpoint::CheckpointManager;
+use learner::cluster::RunConfig;
+use learner::imitation::{imitate, ImitationConfig};
+use learner::{ActorCritic, ModelDims};
+use sim_core::eval::Controller;
+use sim_core::task::PoseTrackingEnv;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn smoke() -> RunConfig {
+    let text = std::fs::read_to_string(root().join("configs/smoke.toml")).unwrap();
+    let mut c = RunConfig::from_toml(&text).unwrap();
+    c.sim.workspace_cache = Some(root().join(".cache/wbc"));
+    c
+}
+
+/// a_j = 0.5 · tanh(Σ_i w_ji · obs_i) with fixed pseudo-random weights.
+struct LinearExpert {
+    w: Vec<f32>,
+}
+
+impl Controller for LinearExpert {
+    fn act(&mut self, env: &PoseTrackingEnv, actions: &mut [f32]) {
+        let (od, ad) = (env.obs_dim(), env.action_dim());
+        for (obs, a) in env.observations().chunks(od).zip(actions.chunks_mut(ad)) {
+            for (j, a) in a.iter_mut().enumerate() {
+                let s: f32 = (0..od).map(|i| self.w[j * od + i] * obs[i]).sum();
+                *a = 0.5 * s.tanh();
+            }
+        }
+    }
+}
+
+#[test]
+fn dagger_fits_the_policy_to_the_expert_on_its_own_states() {
+    tch::set_num_threads(1);
+    let config = smoke();
+    let assets = config.sim.assets().unwrap();
+    let mut env = config.sim.make_env(&assets, 8, 3).unwrap();
+    let (od, ad) = (env.obs_dim(), env.action_dim());
+    let model = ActorCritic::new(
+        &config.train.model,
+        ModelDims {
+            obs_dim: od,
+            critic_obs_dim: env.critic_obs_dim(),
+            action_dim: ad,
+        },
+        tch::Device::Cpu,
+        3,
+    )
+    .unwrap();
+    let w = (0..od * ad)
+        .map(|k| ((k * 7919 % 101) as f32 / 101.0 - 0.5) * 0.6)
+        .collect();
+    let mut expert = LinearExpert { w };
+    let c = ImitationConfig {
+        rounds: 3,
+        steps_per_round: 40,
+        epochs: 30,
+        mini_batch: 64,
+        learning_rate: 3e-3,
+        max_samples: 10_000,
+        noise_std: 0.1,
+        seed: 3,
+    };
+    let mut seen = 0;
+    let stats = imitate(&mut env, &mut expert, &model.policy, &c, |_| seen += 1).unwrap();
+    assert_eq!(seen, 3);
+    let betas: Vec<f64> = stats.iter().map(|s| s.expert_fraction).collect();
+    assert_eq!(betas, [1.0, 0.5, 0.25]);
+    assert_eq!(stats[2].env_steps, 3 * 40 * 8);
+    assert_eq!(stats[2].samples, 3 * 40 * 8);
+    // Round 0 scores the untrained policy on the expert's states; round 2 the trained policy on
+    // the states it mostly drove into itself.
+    assert!(
+        stats[2].mse_new_states < 0.2 * stats[0].mse_new_states,
+        "imitation error {} -> {}",
+        stats[0].mse_new_states,
+        stats[2].mse_new_states
+    );
+    assert!(stats.iter().all(|s| s.mse_after < s.mse_new_states));
+
+    // The ring keeps the newest `max_samples` rows.
+    let small = ImitationConfig {
+        rounds: 1,
+        max_samples: 100,
+        epochs: 1,
+        ..c
+    };
+    let stats = imitate(&mut env, &mut expert, &model.policy, &small, |_| {}).unwrap();
+    assert_eq!(stats[0].samples, 100);
+    assert_eq!(stats[0].env_steps, 40 * 8);
+
+    let bad = ImitationConfig {
+        mini_batch: 0,
+        ..ImitationConfig::default()
+    };
+    let err = imitate(&mut env, &mut expert, &model.policy, &bad, |_| {}).unwrap_err();
+    assert!(err.to_string().contains("mini_batch"), "{err}");
+}
+
+/// `wbc pretrain` writes a loadable iteration-0 checkpoint that counts its env steps, and
+/// refuses to start over a run that already has checkpoints.
+#[test]
+fn pretrain_cli_starts_a_run_and_refuses_to_overwrite_one() {
+    let dir = std::env::temp_dir().join(format!("wbc-pretrain-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let run = |dir: &Path| {
+        Command::new(env!("CARGO_BIN_EXE_wbc"))
+            .current_dir(root())
+            .args(["pretrain", "--config", "configs/smoke.toml", "--run-dir"])
+            .arg(dir)
+            .args([
+                "--envs", "4", "--rounds", "2", "--steps", "10", "--epochs", "1",
+            ])
+            .output()
+            .unwrap()
+    };
+    let out = run(&dir);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (_, ckpt) = CheckpointManager::new(dir.join("checkpoints"), 3)
+        .unwrap()
+        .load_latest_valid(tch::Device::Cpu)
+        .unwrap()
+        .expect("a checkpoint");
+    assert_eq!(ckpt.meta.iteration, 0);
+    assert_eq!(ckpt.meta.num_updates, 0);
+    assert_eq!(ckpt.meta.total_env_steps, 2 * 10 * 4);
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("pretrain.json")).unwrap()).unwrap();
+    assert_eq!(report["rounds"].as_array().unwrap().len(), 2);
+
+    let again = run(&dir);
+    assert!(!again.status.success());
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(err.contains("already holds checkpoints"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
