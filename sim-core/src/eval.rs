@@ -2,7 +2,7 @@
 //! the IK baseline, ablations) are measured on the same commands. Commands are spread over the
 //! env batch, three per 12 s episode as in training, and each is scored over its last 2 s.
 
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, Point3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -10,7 +10,7 @@ use serde::Serialize;
 
 use crate::task::commands::body_transform;
 use crate::task::config::CommandConfig;
-use crate::task::ik::{self, IkConfig};
+use crate::task::ik::{self, IkConfig, WholeBodyIkConfig};
 use crate::task::{CommandRecord, PoseTrackingEnv, Workspace};
 
 /// `n` commands relative to the robot's heading frame at the moment each starts:
@@ -93,6 +93,139 @@ impl Controller for ArmIk {
                         offset[j] = (offset[j] + 0.1 * e).clamp(-0.2, 0.2);
                     }
                     a[j] = ((q[j] + offset[j] - q0[j]) / scale) as f32;
+                }
+            });
+    }
+}
+
+/// Model-based controller with the feet fixed, the imitation expert: once per command a
+/// weighted whole-body IK picks a trunk displacement (within bounds, dearer than the arm, the
+/// centre of mass kept near the support centre) and arm joints that meet the command, and leg
+/// IK turns the trunk pose into leg joints (shrinking the trunk motion until every foot can
+/// stay put). Each step the arm re-solves from the measured trunk, warm-started at the plan, so
+/// it absorbs the trunk's sag and sway without drifting along its null space; all joint targets
+/// move toward their goals at a bounded rate (an arm that jumps to its solution throws the
+/// robot over), with a small integral term on the arm against the PD's sag. With
+/// [`WholeBodyIkConfig::arm_only`] the trunk stays at its stance.
+pub struct WholeBodyIk {
+    config: WholeBodyIkConfig,
+    state: Vec<WbState>,
+}
+
+#[derive(Clone, Default)]
+struct WbState {
+    target: Option<Isometry3<f64>>,
+    /// The plan's joint targets (policy order).
+    plan: Vec<f64>,
+    /// The rate-limited targets sent so far.
+    sent: Vec<f64>,
+    /// Arm integral terms.
+    offset: Vec<f64>,
+}
+
+impl WholeBodyIk {
+    pub fn new(num_envs: usize, config: WholeBodyIkConfig) -> Self {
+        Self {
+            config,
+            state: vec![WbState::default(); num_envs],
+        }
+    }
+}
+
+/// Joint targets (policy order) that put the end effector at `target` (world) with the feet
+/// where they stand in `s`.
+fn whole_body_plan(
+    config: &WholeBodyIkConfig,
+    robot: &crate::robot::Robot,
+    s: &crate::physics::RobotState,
+    target: &Isometry3<f64>,
+) -> Vec<f64> {
+    let q0 = robot.default_positions();
+    let base = Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
+    // Points, not vectors: `Isometry * Vector3` would only rotate.
+    let feet = ik::foot_frames(robot);
+    let world: Vec<Point3<f64>> = ik::feet_in_base(robot, &feet, &s.q)
+        .into_iter()
+        .map(|p| base * Point3::from(p))
+        .collect();
+    let world_v: Vec<_> = world.iter().map(|p| p.coords).collect();
+    // The trunk pose that would put the default stance's feet where the feet are.
+    let frame = ik::fit_rigid(&ik::feet_in_base(robot, &feet, &q0), &world_v);
+    let local = frame.inverse() * target;
+    let mut q_wb = q0.clone();
+    let delta = ik::solve_whole_body(robot, &local, &mut q_wb, config);
+    let chains: Vec<_> = feet.iter().map(|f| ik::chain_to(robot, f.body)).collect();
+    // A trunk pose some foot cannot follow would drag that foot: shrink the trunk motion
+    // toward none until every leg reaches, and let the arm make up the rest.
+    let mut q = q_wb.clone();
+    for share in [1.0, 0.7, 0.4, 0.0] {
+        q.copy_from_slice(&q_wb);
+        let d = Isometry3::identity().lerp_slerp(&delta, share);
+        if share < 1.0 {
+            ik::solve(robot, &(d.inverse() * local), &mut q, &config.arm);
+        }
+        let to_trunk = (frame * d).inverse();
+        let mut worst: f64 = 0.0;
+        for ((f, chain), w) in feet.iter().zip(&chains).zip(&world) {
+            worst = worst.max(ik::solve_foot(
+                robot,
+                chain,
+                f,
+                &(to_trunk * w).coords,
+                &mut q,
+            ));
+        }
+        if worst < 5e-3 {
+            break;
+        }
+    }
+    q
+}
+
+impl Controller for WholeBodyIk {
+    fn act(&mut self, env: &PoseTrackingEnv, actions: &mut [f32]) {
+        let robot = &env.shared.robot;
+        let q0 = robot.default_positions();
+        let nj = q0.len();
+        let scale = env.shared.config.action_scale;
+        let config = &self.config;
+        let max_step = config.max_rate * env.control_dt();
+        let legs = robot.group("legs").end;
+        let command_steps = (env.shared.config.command_period / env.control_dt()).round() as usize;
+        let arm_config = IkConfig::default();
+        self.state
+            .par_iter_mut()
+            .zip(actions.par_chunks_mut(nj))
+            .enumerate()
+            .for_each(|(i, (st, a))| {
+                let s = env.sim(i).state();
+                let target = env.target(i);
+                if st.target != Some(target) {
+                    st.target = Some(target);
+                    st.plan = whole_body_plan(config, robot, s, &target);
+                    st.offset = vec![0.0; nj];
+                    // A new episode starts from the bank's state, held by the zero action
+                    // (default targets): rate-limit from those, not from the sagged joints.
+                    if st.sent.is_empty() || env.episode_step(i) < command_steps {
+                        st.sent = q0.clone();
+                    }
+                }
+                let base =
+                    Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
+                let mut goal = st.plan.clone();
+                goal[..legs].copy_from_slice(&s.q[..legs]);
+                ik::solve(robot, &(base.inverse() * target), &mut goal, &arm_config);
+                goal[..legs].copy_from_slice(&st.plan[..legs]);
+                for j in 0..nj {
+                    st.sent[j] += (goal[j] - st.sent[j]).clamp(-max_step, max_step);
+                    // Integral action on the arm only, once its targets have arrived: the legs
+                    // close a kinematic loop through the ground, where per-joint integrators
+                    // fight each other and tipped the robot over.
+                    let e = goal[j] - s.q[j];
+                    if j >= legs && st.sent[j] == goal[j] && e.abs() < 0.05 {
+                        st.offset[j] = (st.offset[j] + 0.1 * e).clamp(-0.2, 0.2);
+                    }
+                    a[j] = ((st.sent[j] + st.offset[j] - q0[j]) / scale) as f32;
                 }
             });
     }

@@ -350,6 +350,120 @@ fn evaluation_scores_every_command_and_ik_beats_standing_still() {
     assert!(a.pos_mean_cm < b.pos_mean_cm, "IK {a:?} vs zero {b:?}");
 }
 
+/// The whole-body solve reaches a pose the arm alone cannot (the stretched arm's pose carried
+/// 6 cm further along the arm by a trunk motion, plus a tilt), the leg IK keeps the feet in
+/// place under that trunk motion, and the rigid fit recovers the trunk pose from the feet.
+#[test]
+fn whole_body_ik_moves_the_trunk_where_the_arm_falls_short() {
+    use sim_core::task::ik::WholeBodyIkConfig;
+    let robot = alma();
+    let q0 = robot.default_positions();
+    let arm = robot.group("arm");
+    let mut q_cmd = q0.clone();
+    // Elbow straight: the arm at full reach.
+    q_cmd[arm.clone()].copy_from_slice(&[0.3, -0.3, 0.0, 0.2, 0.3, -0.4]);
+    let fk0 = robot.model.forward_kinematics(&robot.to_model_order(&q0));
+    let shoulder = fk0[robot.model.joints[robot.joints[arm.start].model_joint].child]
+        .translation
+        .vector;
+    let ee = ik::ee_in_base(&robot, &q_cmd);
+    let along = (ee.translation.vector - shoulder).normalize() * 0.06;
+    let moved = Isometry3::from_parts(
+        nalgebra::Translation3::from(along),
+        nalgebra::UnitQuaternion::from_euler_angles(0.05, 0.08, -0.1),
+    );
+    let target = moved * ee;
+    let mut q_arm = q0.clone();
+    let (arm_pos, _) = ik::solve(&robot, &target, &mut q_arm, &IkConfig::default());
+    // Pure reach: wide trunk bounds, no balance term.
+    let config = WholeBodyIkConfig {
+        base_x: [-0.1, 0.1],
+        base_y: [-0.1, 0.1],
+        base_z: [-0.1, 0.05],
+        base_tilt: 0.2,
+        base_yaw: 0.25,
+        com_weight: 0.0,
+        ..Default::default()
+    };
+    let mut q = q0.clone();
+    let delta = ik::solve_whole_body(&robot, &target, &mut q, &config);
+    let (pos, ori) = pose_error(&(delta * ik::ee_in_base(&robot, &q)), &target);
+    assert!(pos < 0.005 && ori < 0.01, "whole body {pos} m / {ori} rad");
+    assert!(arm_pos > 0.03, "arm alone {arm_pos} m");
+    // With the trunk held (all bounds zero) the solve is the arm's alone.
+    let mut q_held = q0.clone();
+    let held = ik::solve_whole_body(&robot, &target, &mut q_held, &WholeBodyIkConfig::arm_only());
+    assert_eq!(held, Isometry3::identity());
+    // Legs: the feet stay put in the world while the trunk moves by `delta`.
+    let feet = ik::foot_frames(&robot);
+    let stance = ik::feet_in_base(&robot, &feet, &q0);
+    for (f, p) in feet.iter().zip(&stance) {
+        let chain = ik::chain_to(&robot, f.body);
+        assert_eq!(chain.len(), 3, "a leg has three actuated joints");
+        let want = (delta.inverse() * nalgebra::Point3::from(*p)).coords;
+        let left = ik::solve_foot(&robot, &chain, f, &want, &mut q);
+        assert!(left < 1e-3, "foot on body {} misses by {left} m", f.body);
+    }
+    // The trunk pose that puts the default stance where the moved legs' feet are is `delta`⁻¹.
+    let fit = ik::fit_rigid(&stance, &ik::feet_in_base(&robot, &feet, &q));
+    let (p, o) = pose_error(&fit, &delta.inverse());
+    assert!(p < 2e-3 && o < 5e-3, "rigid fit off by {p} m / {o} rad");
+}
+
+/// The balance term keeps the centre of mass near the support centre: reaching far to the
+/// side with it on leaves the centre of mass closer to the stance than without it.
+#[test]
+fn whole_body_ik_balance_term_pulls_the_centre_of_mass_in() {
+    use sim_core::task::ik::WholeBodyIkConfig;
+    let robot = alma();
+    let q0 = robot.default_positions();
+    let mut q_cmd = q0.clone();
+    q_cmd[robot.group("arm")].copy_from_slice(&[1.5, -0.3, 0.0, 0.2, 0.3, -0.4]);
+    let target = Isometry3::translation(0.0, 0.05, -0.05) * ik::ee_in_base(&robot, &q_cmd);
+    let stance = ik::feet_in_base(&robot, &ik::foot_frames(&robot), &q0);
+    let centre = (stance.iter().sum::<nalgebra::Vector3<f64>>() / 4.0).xy();
+    let com_off = |com_weight: f64| {
+        let c = WholeBodyIkConfig {
+            com_margin: 0.0,
+            com_weight,
+            ..Default::default()
+        };
+        let mut q = q0.clone();
+        let d = ik::solve_whole_body(&robot, &target, &mut q, &c);
+        ((d * nalgebra::Point3::from(ik::com_in_base(&robot, &q)))
+            .coords
+            .xy()
+            - centre)
+            .norm()
+    };
+    let (free, balanced) = (com_off(0.0), com_off(3.0));
+    assert!(
+        balanced < free - 0.003,
+        "balanced {balanced} m vs free {free} m"
+    );
+}
+
+/// In closed loop on flat ground, the rate-limited arm IK (the imitation expert) tracks the
+/// evaluation commands better than the arm IK baseline whose targets jump to each solution.
+#[test]
+fn rate_limited_arm_ik_tracks_better_than_arm_ik() {
+    use sim_core::eval::{self, ArmIk, WholeBodyIk};
+    use sim_core::task::ik::WholeBodyIkConfig;
+    let c = quiet_task();
+    let mut env = make_env(&[TerrainKind::Flat], c.clone(), 8);
+    let commands = eval::command_set(&env.shared.workspace, &c.commands, 16, 7);
+    let r_arm = eval::run(&mut env, &mut ArmIk::new(8), &commands, |_, _| {});
+    let mut env = make_env(&[TerrainKind::Flat], c, 8);
+    let mut smooth = WholeBodyIk::new(8, WholeBodyIkConfig::arm_only());
+    let r_smooth = eval::run(&mut env, &mut smooth, &commands, |_, _| {});
+    let (a, w) = (eval::summarize(&r_arm), eval::summarize(&r_smooth));
+    assert_eq!(r_smooth.len(), 16);
+    assert!(
+        w.pos_mean_cm + w.ori_mean_deg < a.pos_mean_cm + a.ori_mean_deg && w.failed <= a.failed,
+        "rate-limited {w:?} vs arm IK {a:?}"
+    );
+}
+
 /// Every queued command is recorded exactly once, scored or failed, even when an episode fails
 /// on a command boundary. With a one-step command period every step is a boundary, so every
 /// failure lands on one (an evaluation once lost the command drawn at such a step).

@@ -2,7 +2,7 @@
 //!
 //!   wbc train --local            learner + 2 actor processes on this machine (the 2-core mode)
 //!   wbc learner                  the learner alone (docker-compose, Kubernetes)
-//!   wbc pretrain                 imitate the arm IK expert (DAgger): a warm start for train
+//!   wbc pretrain                 imitate an IK expert (DAgger): a warm start for train
 //!   wbc export                   export the newest checkpoint as a deployment bundle
 //!   wbc config                   print the embedded default run config
 
@@ -13,6 +13,7 @@ use anyhow::{anyhow, Context, Result};
 use clap::{Parser, Subcommand};
 use learner::checkpoint::CheckpointManager;
 use learner::cluster::{robot_info, LearnerNode, Mode, RunConfig};
+use sim_core::task::ik::WholeBodyIkConfig;
 use wbc_net::{ServerSecurity, Token, TokenSource};
 
 #[derive(Parser)]
@@ -39,6 +40,14 @@ struct RunArgs {
     /// sync (exact on-policy) or async (bounded policy lag).
     #[arg(long)]
     mode: Option<String>,
+}
+
+/// The model-based controller `wbc pretrain` imitates.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum Expert {
+    SmoothArm,
+    WholeBody,
+    Arm,
 }
 
 #[derive(Subcommand)]
@@ -68,11 +77,16 @@ enum Cmd {
         #[arg(long, env = "WBC_TOKEN_SOURCE")]
         token: Option<String>,
     },
-    /// Start a run by imitation: DAgger of the arm-only IK controller into the policy, saved
+    /// Start a run by imitation: DAgger of a model-based IK controller into the policy, saved
     /// as the run's iteration-0 checkpoint, from which `wbc train` continues with PPO.
     Pretrain {
         #[command(flatten)]
         run: RunArgs,
+        /// The expert: `smooth-arm` (arm IK re-solved each step, rate-limited targets, trunk at
+        /// its stance), `whole-body` (the same plus small trunk motions, feet fixed) or `arm`
+        /// (the arm IK baseline, whose targets jump to each solution).
+        #[arg(long, value_enum, default_value_t = Expert::SmoothArm)]
+        expert: Expert,
         /// Environments stepped together (on this process's rayon pool).
         #[arg(long, default_value_t = 512)]
         envs: usize,
@@ -228,6 +242,7 @@ fn train(
 /// its env steps counted as samples) and `pretrain.json` with the per-round figures.
 fn pretrain(
     config: &RunConfig,
+    expert: Expert,
     envs: usize,
     imitation: &learner::imitation::ImitationConfig,
 ) -> Result<()> {
@@ -258,14 +273,30 @@ fn pretrain(
         action_dim: dims.action_dim,
     };
     let mut ppo = learner::Ppo::new(&config.train, dims)?;
-    let mut expert = sim_core::eval::ArmIk::new(envs);
+    let (mut expert, name): (Box<dyn sim_core::eval::Controller>, &str) = match expert {
+        Expert::SmoothArm => (
+            Box::new(sim_core::eval::WholeBodyIk::new(
+                envs,
+                WholeBodyIkConfig::arm_only(),
+            )),
+            "rate-limited arm IK",
+        ),
+        Expert::WholeBody => (
+            Box::new(sim_core::eval::WholeBodyIk::new(
+                envs,
+                WholeBodyIkConfig::default(),
+            )),
+            "whole-body IK",
+        ),
+        Expert::Arm => (Box::new(sim_core::eval::ArmIk::new(envs)), "arm IK"),
+    };
     eprintln!(
-        "pretraining: {} rounds x {} steps x {envs} envs, DAgger of the arm IK expert",
+        "pretraining: {} rounds x {} steps x {envs} envs, DAgger of the {name} expert",
         imitation.rounds, imitation.steps_per_round
     );
     let rounds = learner::imitation::imitate(
         &mut env,
-        &mut expert,
+        expert.as_mut(),
         &ppo.model.policy,
         imitation,
         |r| {
@@ -297,6 +328,7 @@ fn pretrain(
         run_dir.join("pretrain.json"),
         serde_json::to_string_pretty(&serde_json::json!({
             "config": imitation,
+            "expert": name,
             "envs": envs,
             "rounds": rounds,
         }))?,
@@ -364,6 +396,7 @@ fn main() -> Result<()> {
         }
         Cmd::Pretrain {
             run,
+            expert,
             envs,
             rounds,
             steps,
@@ -379,7 +412,7 @@ fn main() -> Result<()> {
                 seed: config.train.seed,
                 ..Default::default()
             };
-            pretrain(&config, envs, &imitation)
+            pretrain(&config, expert, envs, &imitation)
         }
         Cmd::Export { run, out } => {
             let config = load_config(&run)?;

@@ -69,7 +69,8 @@ pub struct Args {
     #[arg(long, default_value = "runs/eval", value_name = "DIR")]
     pub out: PathBuf,
     /// Also run the baselines on the same commands: the IK baseline (damped-least-squares arm
-    /// IK, legs at their default targets), the zero action and, with a policy, the policy with
+    /// IK, legs at their default targets), the same re-solved each step with rate-limited
+    /// targets, the whole-body IK (small trunk motions, feet fixed), the zero action and, with a policy, the policy with
     /// its base held fixed (the whole-body ablation).
     #[arg(long)]
     pub baselines: bool,
@@ -267,7 +268,12 @@ pub fn run(args: Args) -> Result<()> {
         if loaded.policy.is_some() {
             controllers.push(ControllerKind::PolicyBaseHeld);
         }
-        controllers.extend([ControllerKind::ArmIk, ControllerKind::Zero]);
+        controllers.extend([
+            ControllerKind::ArmIk,
+            ControllerKind::SmoothArmIk,
+            ControllerKind::WholeBodyIk,
+            ControllerKind::Zero,
+        ]);
     }
     if let Some(p) = &loaded.policy {
         let nj = sim_core::setup::load_robot(&config.sim.robot)

@@ -75,6 +75,8 @@ pub fn color(c: ControllerKind) -> RGBColor {
         ControllerKind::Policy => RGBColor(31, 119, 180),
         ControllerKind::PolicyBaseHeld => RGBColor(44, 160, 44),
         ControllerKind::ArmIk => RGBColor(255, 127, 14),
+        ControllerKind::SmoothArmIk => RGBColor(188, 189, 34),
+        ControllerKind::WholeBodyIk => RGBColor(148, 103, 189),
         ControllerKind::Zero => RGBColor(110, 110, 110),
     }
 }

@@ -9,9 +9,10 @@ use std::fmt;
 
 use nalgebra::Isometry3;
 use serde::Serialize;
-use sim_core::eval::{self, ArmIk, Controller, ZeroAction};
+use sim_core::eval::{self, ArmIk, Controller, WholeBodyIk, ZeroAction};
 use sim_core::setup::{SimAssets, SimConfig};
 use sim_core::task::config::RandomizationConfig;
+use sim_core::task::ik::WholeBodyIkConfig;
 use sim_core::task::{CommandRecord, PoseTrackingEnv};
 use sim_core::terrain::{TerrainConfig, TerrainKind};
 
@@ -235,6 +236,11 @@ pub enum ControllerKind {
     /// reaches with its arm alone (an ablation of whole-body motion).
     PolicyBaseHeld,
     ArmIk,
+    /// The arm IK re-solved each step from the measured trunk, its targets rate-limited, the
+    /// trunk held at its stance (the default imitation expert).
+    SmoothArmIk,
+    /// The same with small trunk motions planned by whole-body IK, feet fixed.
+    WholeBodyIk,
     Zero,
 }
 
@@ -244,6 +250,8 @@ impl ControllerKind {
             ControllerKind::Policy => "policy",
             ControllerKind::PolicyBaseHeld => "policy_base_held",
             ControllerKind::ArmIk => "arm_ik",
+            ControllerKind::SmoothArmIk => "smooth_arm_ik",
+            ControllerKind::WholeBodyIk => "whole_body_ik",
             ControllerKind::Zero => "zero",
         }
     }
@@ -259,6 +267,8 @@ impl ControllerKind {
             ControllerKind::Policy => "policy",
             ControllerKind::PolicyBaseHeld => "policy, base held",
             ControllerKind::ArmIk => "IK baseline (arm only)",
+            ControllerKind::SmoothArmIk => "arm IK, rate-limited",
+            ControllerKind::WholeBodyIk => "whole-body IK (feet fixed)",
             ControllerKind::Zero => "zero action",
         }
     }
@@ -294,6 +304,7 @@ pub fn make_env(
 pub enum AnyController<'a> {
     Policy(PolicyController<'a>),
     ArmIk(ArmIk),
+    WholeBodyIk(WholeBodyIk),
     Zero(ZeroAction),
 }
 
@@ -311,6 +322,14 @@ impl<'a> AnyController<'a> {
                 AnyController::Policy(PolicyController::new(p))
             }
             ControllerKind::ArmIk => AnyController::ArmIk(ArmIk::new(env.num_envs())),
+            ControllerKind::SmoothArmIk => AnyController::WholeBodyIk(WholeBodyIk::new(
+                env.num_envs(),
+                WholeBodyIkConfig::arm_only(),
+            )),
+            ControllerKind::WholeBodyIk => AnyController::WholeBodyIk(WholeBodyIk::new(
+                env.num_envs(),
+                WholeBodyIkConfig::default(),
+            )),
             ControllerKind::Zero => AnyController::Zero(ZeroAction),
         })
     }
@@ -321,6 +340,7 @@ impl Controller for AnyController<'_> {
         match self {
             AnyController::Policy(c) => c.act(env, actions),
             AnyController::ArmIk(c) => c.act(env, actions),
+            AnyController::WholeBodyIk(c) => c.act(env, actions),
             AnyController::Zero(c) => c.act(env, actions),
         }
     }

@@ -243,6 +243,12 @@ pub fn markdown(res: &Results) -> String {
         if has(ControllerKind::ArmIk) {
             head.push("IK baseline pos [cm] / ori [°] (failed)".into());
         }
+        if has(ControllerKind::SmoothArmIk) {
+            head.push("arm IK, rate-limited pos [cm] / ori [°] (failed)".into());
+        }
+        if has(ControllerKind::WholeBodyIk) {
+            head.push("whole-body IK pos [cm] / ori [°] (failed)".into());
+        }
         if has(ControllerKind::Zero) {
             head.push("zero action pos [cm] / ori [°] (failed)".into());
         }
@@ -275,6 +281,8 @@ pub fn markdown(res: &Results) -> String {
             for c in [
                 ControllerKind::PolicyBaseHeld,
                 ControllerKind::ArmIk,
+                ControllerKind::SmoothArmIk,
+                ControllerKind::WholeBodyIk,
                 ControllerKind::Zero,
             ] {
                 if has(c) {
@@ -308,6 +316,8 @@ pub fn markdown(res: &Results) -> String {
         let ctrls: Vec<ControllerKind> = [
             ControllerKind::Policy,
             ControllerKind::ArmIk,
+            ControllerKind::SmoothArmIk,
+            ControllerKind::WholeBodyIk,
             ControllerKind::Zero,
         ]
         .into_iter()

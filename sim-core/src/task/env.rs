@@ -328,6 +328,11 @@ impl PoseTrackingEnv {
         self.tasks[i].step % self.shared.d.command_steps
     }
 
+    /// Control steps into env `i`'s current episode.
+    pub fn episode_step(&self, i: usize) -> usize {
+        self.tasks[i].step
+    }
+
     /// Curriculum levels per env.
     pub fn levels(&self) -> Vec<usize> {
         self.tasks.iter().map(|t| t.level).collect()

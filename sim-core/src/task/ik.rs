@@ -1,8 +1,9 @@
 //! Damped-least-squares inverse kinematics of the arm with the base fixed: the model-based
 //! baseline a fixed-base command set reduces to, and the scripted solution the tests use.
 
-use nalgebra::{DMatrix, DVector, Isometry3, Vector3, Vector6};
+use nalgebra::{DMatrix, DVector, Isometry3, Point3, Vector3, Vector6};
 
+use crate::robot::Frame;
 use crate::robot::Robot;
 
 #[derive(Clone, Debug)]
@@ -49,17 +50,7 @@ fn error(target: &Isometry3<f64>, at: &Isometry3<f64>, w: f64) -> Vector6<f64> {
 /// the joint limits. Returns the remaining (position, orientation) error.
 pub fn solve(robot: &Robot, target: &Isometry3<f64>, q: &mut [f64], c: &IkConfig) -> (f64, f64) {
     let arm: Vec<usize> = robot.group("arm").collect();
-    let limits: Vec<(f64, f64)> = arm
-        .iter()
-        .map(|&i| {
-            let j = &robot.model.joints[robot.joints[i].model_joint];
-            if j.is_limited() {
-                (j.lower, j.upper)
-            } else {
-                (f64::NEG_INFINITY, f64::INFINITY)
-            }
-        })
-        .collect();
+    let limits: Vec<(f64, f64)> = arm.iter().map(|&i| joint_limits(robot, i)).collect();
     let n = arm.len();
     let h = 1e-6;
     for _ in 0..c.iterations {
@@ -95,4 +86,270 @@ pub fn solve(robot: &Robot, target: &Isometry3<f64>, q: &mut [f64], c: &IkConfig
         Vector3::new(e[0], e[1], e[2]).norm(),
         e.fixed_rows::<3>(3).norm(),
     )
+}
+
+/// Limits and weights of the whole-body solve: how far the trunk may move from its nominal
+/// stance (feet fixed), how much dearer a trunk motion is than an arm motion, the balance term,
+/// and how fast the controller's joint targets may move.
+#[derive(Clone, Debug)]
+pub struct WholeBodyIkConfig {
+    pub arm: IkConfig,
+    /// Trunk translation bounds in the nominal base frame [m] (x, y, z as [lo, hi]).
+    pub base_x: [f64; 2],
+    pub base_y: [f64; 2],
+    pub base_z: [f64; 2],
+    /// Trunk roll/pitch and yaw bounds [rad] (symmetric).
+    pub base_tilt: f64,
+    pub base_yaw: f64,
+    /// Scale of the trunk's translation and rotation unknowns: below 1 makes a trunk motion
+    /// cost (1/w)² times an equal arm-joint motion, so the arm reaches first.
+    pub base_weight: f64,
+    /// How far the centre of mass may stray from the support centre in plan view [m] before
+    /// the solve pulls it back, and how hard (per metre beyond, against the pose error).
+    pub com_margin: f64,
+    pub com_weight: f64,
+    /// Joint speed bound of the controller's targets [rad/s].
+    pub max_rate: f64,
+}
+
+impl Default for WholeBodyIkConfig {
+    /// Small trunk motions: on flat ground (64 evaluation commands) wider bounds fell more
+    /// often, because the legs' PD sag roughly doubles every planned trunk motion.
+    fn default() -> Self {
+        Self {
+            arm: IkConfig {
+                iterations: 200,
+                ..IkConfig::default()
+            },
+            base_x: [-0.04, 0.04],
+            base_y: [-0.03, 0.03],
+            base_z: [-0.04, 0.03],
+            base_tilt: 0.10,
+            base_yaw: 0.15,
+            base_weight: 0.3,
+            com_margin: 0.05,
+            com_weight: 1.0,
+            max_rate: 1.8,
+        }
+    }
+}
+
+impl WholeBodyIkConfig {
+    /// The trunk held at its stance: a rate-limited, balance-aware arm IK (the imitation
+    /// expert by default).
+    pub fn arm_only() -> Self {
+        Self {
+            base_x: [0.0, 0.0],
+            base_y: [0.0, 0.0],
+            base_z: [0.0, 0.0],
+            base_tilt: 0.0,
+            base_yaw: 0.0,
+            ..Self::default()
+        }
+    }
+}
+
+/// The trunk displacement δ = (translation, scaled-axis rotation) as a transform.
+fn displacement(d: &[f64]) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        nalgebra::Translation3::new(d[0], d[1], d[2]),
+        nalgebra::UnitQuaternion::from_scaled_axis(Vector3::new(d[3], d[4], d[5])),
+    )
+}
+
+/// Whole-body IK with the feet fixed: finds a trunk displacement δ (in the nominal base frame)
+/// and arm joints (`q`'s arm group, updated in place) with δ · ee(q) = `target` (nominal base
+/// frame), preferring the arm (see `base_weight`). Returns δ; the legs follow from [`solve_foot`].
+pub fn solve_whole_body(
+    robot: &Robot,
+    target: &Isometry3<f64>,
+    q: &mut [f64],
+    c: &WholeBodyIkConfig,
+) -> Isometry3<f64> {
+    let arm: Vec<usize> = robot.group("arm").collect();
+    let limits: Vec<(f64, f64)> = arm.iter().map(|&i| joint_limits(robot, i)).collect();
+    let base_lim = [
+        (c.base_x[0], c.base_x[1]),
+        (c.base_y[0], c.base_y[1]),
+        (c.base_z[0], c.base_z[1]),
+        (-c.base_tilt, c.base_tilt),
+        (-c.base_tilt, c.base_tilt),
+        (-c.base_yaw, c.base_yaw),
+    ];
+    // The support centre: the stance's feet (legs as given, the default stance) in plan view.
+    let feet = feet_in_base(robot, &foot_frames(robot), q);
+    let support = (feet.iter().sum::<Vector3<f64>>() / feet.len() as f64).xy();
+    let w = c.arm.rot_weight;
+    let n = 6 + arm.len();
+    let h = 1e-6;
+    let mut d = [0.0f64; 6];
+    // Residual: the pose error (6 rows) and, once the centre of mass strays more than
+    // `com_margin` from the support centre, how far beyond it (2 rows), else 0.
+    let residual = |d: &[f64], q: &[f64]| {
+        let moved = displacement(d);
+        let e = error(target, &(moved * ee_in_base(robot, q)), w);
+        let off = support - (moved * Point3::from(com_in_base(robot, q))).coords.xy();
+        let beyond = (off.norm() - c.com_margin).max(0.0);
+        let ec = if beyond > 0.0 {
+            off * (beyond / off.norm()) * c.com_weight
+        } else {
+            nalgebra::Vector2::zeros()
+        };
+        DVector::from_iterator(8, e.iter().copied().chain(ec.iter().copied()))
+    };
+    for _ in 0..c.arm.iterations {
+        let r = residual(&d, q);
+        let com_active = r[6] != 0.0 || r[7] != 0.0;
+        if r.rows(0, 3).norm() < c.arm.tol_pos
+            && r.rows(3, 3).norm() / w < c.arm.tol_rot
+            && !com_active
+        {
+            break;
+        }
+        // Columns in the scaled unknowns: trunk ones carry base_weight. The residual's
+        // derivative is minus the Jacobian; the sign cancels in the update below.
+        let mut jac = DMatrix::zeros(8, n);
+        for k in 0..6 {
+            let mut dd = d;
+            dd[k] += h;
+            jac.set_column(k, &((&r - residual(&dd, q)) * (c.base_weight / h)));
+        }
+        for (k, &i) in arm.iter().enumerate() {
+            let q0 = q[i];
+            q[i] = q0 + h;
+            let col = (&r - residual(&d, q)) / h;
+            q[i] = q0;
+            jac.set_column(6 + k, &col);
+        }
+        if !com_active {
+            jac.rows_mut(6, 2).fill(0.0);
+        }
+        let jt = jac.transpose();
+        let a = &jac * &jt + DMatrix::identity(8, 8) * (c.arm.damping * c.arm.damping);
+        let Some(y) = a.lu().solve(&r) else {
+            break;
+        };
+        let du = jt * y;
+        for k in 0..6 {
+            let step = (du[k] * c.base_weight).clamp(-0.05, 0.05);
+            d[k] = (d[k] + step).clamp(base_lim[k].0, base_lim[k].1);
+        }
+        for (k, &i) in arm.iter().enumerate() {
+            q[i] = (q[i] + du[6 + k].clamp(-0.3, 0.3)).clamp(limits[k].0, limits[k].1);
+        }
+    }
+    displacement(&d)
+}
+
+/// The whole robot's centre of mass in the base frame for joint positions `q` (policy order).
+pub fn com_in_base(robot: &Robot, q: &[f64]) -> Vector3<f64> {
+    let poses = robot.model.forward_kinematics(&robot.to_model_order(q));
+    let (mut m, mut c) = (0.0, Vector3::zeros());
+    for (b, pose) in robot.model.bodies.iter().zip(&poses) {
+        m += b.mass.mass;
+        c += (pose * Point3::from(b.mass.com)).coords * b.mass.mass;
+    }
+    c / m
+}
+
+fn joint_limits(robot: &Robot, i: usize) -> (f64, f64) {
+    let j = &robot.model.joints[robot.joints[i].model_joint];
+    if j.is_limited() {
+        (j.lower, j.upper)
+    } else {
+        (f64::NEG_INFINITY, f64::INFINITY)
+    }
+}
+
+/// The actuated joints (policy order, base to tip) on the chain from the base to `body`.
+pub fn chain_to(robot: &Robot, body: usize) -> Vec<usize> {
+    let mut chain = Vec::new();
+    let mut b = body;
+    while let Some(j) = robot.model.bodies[b].parent_joint {
+        if let Some(k) = robot.joints.iter().position(|a| a.model_joint == j) {
+            chain.push(k);
+        }
+        b = robot.model.joints[j].parent;
+    }
+    chain.reverse();
+    chain
+}
+
+/// The feet as frames (config order): a foot link is usually merged into its shank, so the
+/// foot point is the frame's origin, not the body's (which sits on the knee axis).
+pub fn foot_frames(robot: &Robot) -> Vec<Frame> {
+    robot
+        .config
+        .feet
+        .iter()
+        .map(|l| robot.model.frame(l).expect("foot frame").clone())
+        .collect()
+}
+
+/// Foot points in the base frame for joint positions `q` (policy order).
+pub fn feet_in_base(robot: &Robot, feet: &[Frame], q: &[f64]) -> Vec<Vector3<f64>> {
+    let poses = robot.model.forward_kinematics(&robot.to_model_order(q));
+    feet.iter()
+        .map(|f| (poses[f.body] * f.pose).translation.vector)
+        .collect()
+}
+
+/// Position IK of one leg: moves the `chain` joints of `q` (policy order, in place) so the
+/// origin of `foot` sits at `target` (base frame). Returns the remaining distance [m].
+pub fn solve_foot(
+    robot: &Robot,
+    chain: &[usize],
+    foot: &Frame,
+    target: &Vector3<f64>,
+    q: &mut [f64],
+) -> f64 {
+    let at = |q: &[f64]| {
+        let poses = robot.model.forward_kinematics(&robot.to_model_order(q));
+        (poses[foot.body] * foot.pose).translation.vector
+    };
+    let limits: Vec<(f64, f64)> = chain.iter().map(|&i| joint_limits(robot, i)).collect();
+    let h = 1e-6;
+    for _ in 0..50 {
+        let p = at(q);
+        let e = target - p;
+        if e.norm() < 2e-4 {
+            break;
+        }
+        let mut jac = DMatrix::zeros(3, chain.len());
+        for (k, &i) in chain.iter().enumerate() {
+            let q0 = q[i];
+            q[i] = q0 + h;
+            jac.set_column(k, &((at(q) - p) / h));
+            q[i] = q0;
+        }
+        let jt = jac.transpose();
+        let a = &jac * &jt + DMatrix::identity(3, 3) * 1e-4;
+        let Some(y) = a.lu().solve(&DVector::from_column_slice(e.as_slice())) else {
+            break;
+        };
+        let dq = jt * y;
+        for (k, &i) in chain.iter().enumerate() {
+            q[i] = (q[i] + dq[k].clamp(-0.2, 0.2)).clamp(limits[k].0, limits[k].1);
+        }
+    }
+    (target - at(q)).norm()
+}
+
+/// The rigid transform that best maps `from` onto `to` (least squares, Kabsch): the trunk pose
+/// at which feet placed as in `from` (base frame) land where `to` (world) says.
+pub fn fit_rigid(from: &[Vector3<f64>], to: &[Vector3<f64>]) -> Isometry3<f64> {
+    let n = from.len() as f64;
+    let cf = from.iter().sum::<Vector3<f64>>() / n;
+    let ct = to.iter().sum::<Vector3<f64>>() / n;
+    let mut hm = nalgebra::Matrix3::zeros();
+    for (a, b) in from.iter().zip(to) {
+        hm += (a - cf) * (b - ct).transpose();
+    }
+    let svd = hm.svd(true, true);
+    let (u, vt) = (svd.u.unwrap(), svd.v_t.unwrap());
+    let v = vt.transpose();
+    let sign = (v * u.transpose()).determinant().signum();
+    let r = v * nalgebra::Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, sign)) * u.transpose();
+    let rot = nalgebra::UnitQuaternion::from_matrix(&r);
+    Isometry3::from_parts(nalgebra::Translation3::from(ct - rot * cf), rot)
 }
