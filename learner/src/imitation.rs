@@ -137,6 +137,16 @@ impl Dataset {
         self.next = (self.next + 1) % self.capacity;
     }
 
+    /// Ring positions of the newest `rows` rows (all rows if fewer), oldest first.
+    fn newest(&self, rows: usize) -> Tensor {
+        let rows = rows.min(self.len);
+        let start = (self.next + self.capacity - rows) % self.capacity;
+        let idx: Vec<i64> = (0..rows)
+            .map(|k| ((start + k) % self.capacity) as i64)
+            .collect();
+        Tensor::from_slice(&idx)
+    }
+
     fn tensors(&self, device: Device) -> (Tensor, Tensor) {
         let n = self.len as i64;
         (
@@ -195,7 +205,6 @@ pub fn imitate(
         let t0 = Instant::now();
         let beta = 0.5f64.powi(round as i32);
         let expert_drives: Vec<bool> = (0..n).map(|_| rng.random::<f64>() < beta).collect();
-        let (mut new_obs, mut new_act) = (Vec::new(), Vec::new());
         let (mut pos, mut ori, mut commands) = (0.0, 0.0, 0usize);
         let (mut episodes, mut failed) = (0usize, 0usize);
         for _ in 0..config.steps_per_round {
@@ -226,10 +235,7 @@ pub fn imitate(
                 {
                     *e = a + z;
                 }
-                let o = &obs[i * od..(i + 1) * od];
-                data.push(o, &labels[rows.clone()]);
-                new_obs.extend_from_slice(o);
-                new_act.extend_from_slice(&labels[rows]);
+                data.push(&obs[i * od..(i + 1) * od], &labels[rows]);
             }
             env.step(&executed);
             env_steps += n as u64;
@@ -245,18 +251,16 @@ pub fn imitate(
                 failed += (e.end != EpisodeEnd::TimeOut) as usize;
             }
         }
-        let rows = (new_obs.len() / od) as i64;
+        let (obs_all, act_all) = data.tensors(device);
+        // The round's own states, before fitting: how far the policy is from the expert where
+        // it (and the expert) now drive.
+        let new = data.newest(config.steps_per_round * n).to_device(device);
         let mse_new_states = mse(
             policy,
-            &Tensor::from_slice(&new_obs)
-                .view([rows, od as i64])
-                .to_device(device),
-            &Tensor::from_slice(&new_act)
-                .view([rows, ad as i64])
-                .to_device(device),
+            &obs_all.index_select(0, &new),
+            &act_all.index_select(0, &new),
         );
 
-        let (obs_all, act_all) = data.tensors(device);
         let len = data.len as i64;
         let mb = config.mini_batch as i64;
         for _ in 0..config.epochs {
@@ -290,4 +294,28 @@ pub fn imitate(
         history.push(stats);
     }
     Ok(history)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// After wrapping, the ring keeps the newest `capacity` rows and `newest` finds them oldest
+    /// first.
+    #[test]
+    fn ring_keeps_and_finds_the_newest_rows() {
+        let mut d = Dataset::new(1, 1, 3);
+        for v in 0..5 {
+            d.push(&[v as f32], &[-(v as f32)]);
+        }
+        let (obs, act) = d.tensors(Device::Cpu);
+        let values = |idx: Tensor| -> Vec<f32> {
+            let t = obs.index_select(0, &idx).view([-1]);
+            Vec::<f32>::try_from(&t).unwrap()
+        };
+        assert_eq!(values(d.newest(2)), vec![3.0, 4.0]);
+        assert_eq!(values(d.newest(10)), vec![2.0, 3.0, 4.0]);
+        let labels = Vec::<f32>::try_from(&act.index_select(0, &d.newest(1)).view([-1])).unwrap();
+        assert_eq!(labels, vec![-4.0]);
+    }
 }

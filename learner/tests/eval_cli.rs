@@ -138,14 +138,25 @@ fn wbc_eval_writes_every_output_deterministically() {
     run_args(with_policy(&a));
     let res = json(&a.join("results.json"));
     let masses = ["0-2", "2.5", "3", "3.5", "4", "4.5"];
-    for ctrl in ["policy", "policy_base_held", "arm_ik", "zero"] {
+    let controllers = [
+        "policy",
+        "policy_base_held",
+        "arm_ik",
+        "smooth_arm_ik",
+        "whole_body_ik",
+        "zero",
+    ];
+    for ctrl in controllers {
         for m in masses {
             let r = row(&res, ctrl, m);
             assert_eq!(r["commands"], 8, "{ctrl} {m}: {r}");
             assert!(r["failed"].as_u64().unwrap() <= 8);
         }
     }
-    assert_eq!(res["results"].as_array().unwrap().len(), 24);
+    assert_eq!(
+        res["results"].as_array().unwrap().len(),
+        6 * controllers.len()
+    );
     assert_eq!(res["policy"]["kind"], "bundle");
     // The IK baseline tracks better than standing still (as sim-core's test shows).
     let (ik, zero) = (row(&res, "arm_ik", "0-2"), row(&res, "zero", "0-2"));
@@ -162,7 +173,7 @@ fn wbc_eval_writes_every_output_deterministically() {
     );
     assert!(md.contains("0.83 / 3.45"), "{md}");
     let csv = std::fs::read_to_string(a.join("commands.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 1 + 24 * 8);
+    assert_eq!(csv.lines().count(), 1 + 6 * controllers.len() * 8);
     is_png(&a.join("error_distribution.png"));
     is_png(&a.join("error_vs_mass.png"));
 
@@ -185,7 +196,7 @@ fn wbc_eval_writes_every_output_deterministically() {
     let body = &body[body.find('>').unwrap() + 1..body.find("</script>").unwrap()];
     let page: Value = serde_json::from_str(&body.replace("<\\/", "</")).unwrap();
     let eps = page["episodes"].as_array().unwrap();
-    assert_eq!(eps.len(), 4, "one episode per controller");
+    assert_eq!(eps.len(), controllers.len(), "one episode per controller");
     let nb = page["bodies"].as_array().unwrap().len();
     assert!(nb > 10);
     for e in eps {

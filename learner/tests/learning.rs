@@ -167,6 +167,20 @@ fn fresh_data_has_unit_ratio() {
     assert_eq!(log.update.clip_fraction, 0.0);
 }
 
+/// Detached copies of a parameter list, to compare against after an update.
+fn snapshot(params: Vec<(String, Tensor)>) -> Vec<Tensor> {
+    params.iter().map(|(_, p)| p.detach().copy()).collect()
+}
+
+/// The largest absolute change of any parameter element since `before`.
+fn max_delta(before: &[Tensor], after: Vec<(String, Tensor)>) -> f64 {
+    before
+        .iter()
+        .zip(after)
+        .map(|(b, (_, a))| (a.detach() - b).abs().max().double_value(&[]))
+        .fold(0.0, f64::max)
+}
+
 /// `ppo.critic_learning_rate` steps the critic at its own fixed rate and leaves the actor on
 /// the schedule's. One update of one mini-batch is one Adam step from zero moments, which moves
 /// every parameter with a non-zero gradient by exactly its learning rate.
@@ -181,19 +195,9 @@ fn critic_learning_rate_applies_to_the_critic_only() {
         cfg.ppo.learning_rate = 1e-6;
         cfg.ppo.critic_learning_rate = critic_lr;
         let mut runner = OnPolicyRunner::new(PointMass::new(8, 7), cfg, None).unwrap();
-        let snapshot = |params: Vec<(String, Tensor)>| -> Vec<Tensor> {
-            params.iter().map(|(_, p)| p.detach().copy()).collect()
-        };
         let actor0 = snapshot(runner.ppo.model.actor_parameters());
         let critic0 = snapshot(runner.ppo.model.critic_parameters());
         runner.iterate().unwrap();
-        let max_delta = |before: &[Tensor], after: Vec<(String, Tensor)>| {
-            before
-                .iter()
-                .zip(after)
-                .map(|(b, (_, a))| (a.detach() - b).abs().max().double_value(&[]))
-                .fold(0.0, f64::max)
-        };
         (
             max_delta(&actor0, runner.ppo.model.actor_parameters()),
             max_delta(&critic0, runner.ppo.model.critic_parameters()),
@@ -222,23 +226,13 @@ fn actor_warmup_updates_step_the_critic_alone() {
     cfg.ppo.actor_warmup_updates = 2;
     let lr0 = cfg.ppo.learning_rate;
     let mut runner = OnPolicyRunner::new(PointMass::new(8, 11), cfg, None).unwrap();
-    let snapshot = |params: Vec<(String, Tensor)>| -> Vec<Tensor> {
-        params.iter().map(|(_, p)| p.detach().copy()).collect()
-    };
-    let moved = |before: &[Tensor], after: Vec<(String, Tensor)>| {
-        before
-            .iter()
-            .zip(after)
-            .map(|(b, (_, a))| (a.detach() - b).abs().max().double_value(&[]))
-            .fold(0.0, f64::max)
-    };
     for update in 0..3 {
         let actor = snapshot(runner.ppo.model.actor_parameters());
         let critic = snapshot(runner.ppo.model.critic_parameters());
         runner.iterate().unwrap();
         let (da, dc) = (
-            moved(&actor, runner.ppo.model.actor_parameters()),
-            moved(&critic, runner.ppo.model.critic_parameters()),
+            max_delta(&actor, runner.ppo.model.actor_parameters()),
+            max_delta(&critic, runner.ppo.model.critic_parameters()),
         );
         assert!(dc > 0.0, "update {update}: the critic did not move");
         if update < 2 {
