@@ -88,13 +88,18 @@ impl Controller for ArmIk {
                 ik::solve(robot, &(base.inverse() * *target), &mut q, config);
                 a.iter_mut().for_each(|v| *v = 0.0);
                 for j in robot.group("arm") {
-                    let e = q[j] - s.q[j];
-                    if e.abs() < 0.05 {
-                        offset[j] = (offset[j] + 0.1 * e).clamp(-0.2, 0.2);
-                    }
+                    integrate_sag(&mut offset[j], q[j] - s.q[j]);
                     a[j] = ((q[j] + offset[j] - q0[j]) / scale) as f32;
                 }
             });
+    }
+}
+
+/// Integral action against the PD's steady-state sag under gravity, on joint error `e`; only
+/// near the solution, so a large move does not wind it up.
+fn integrate_sag(offset: &mut f64, e: f64) {
+    if e.abs() < 0.05 {
+        *offset = (*offset + 0.1 * e).clamp(-0.2, 0.2);
     }
 }
 
@@ -144,13 +149,12 @@ fn whole_body_plan(
     let base = Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
     // Points, not vectors: `Isometry * Vector3` would only rotate.
     let feet = ik::foot_frames(robot);
-    let world: Vec<Point3<f64>> = ik::feet_in_base(robot, &feet, &s.q)
+    let world: Vec<_> = ik::feet_in_base(robot, &feet, &s.q)
         .into_iter()
-        .map(|p| base * Point3::from(p))
+        .map(|p| (base * Point3::from(p)).coords)
         .collect();
-    let world_v: Vec<_> = world.iter().map(|p| p.coords).collect();
     // The trunk pose that would put the default stance's feet where the feet are.
-    let frame = ik::fit_rigid(&ik::feet_in_base(robot, &feet, &q0), &world_v);
+    let frame = ik::fit_rigid(&ik::feet_in_base(robot, &feet, &q0), &world);
     let local = frame.inverse() * target;
     let mut q_wb = q0.clone();
     let delta = ik::solve_whole_body(robot, &local, &mut q_wb, config);
@@ -171,7 +175,7 @@ fn whole_body_plan(
                 robot,
                 chain,
                 f,
-                &(to_trunk * w).coords,
+                &(to_trunk * Point3::from(*w)).coords,
                 &mut q,
             ));
         }
@@ -191,7 +195,6 @@ impl Controller for WholeBodyIk {
         let config = &self.config;
         let max_step = config.max_rate * env.control_dt();
         let legs = robot.group("legs").end;
-        let command_steps = (env.shared.config.command_period / env.control_dt()).round() as usize;
         let arm_config = IkConfig::default();
         self.state
             .par_iter_mut()
@@ -206,7 +209,7 @@ impl Controller for WholeBodyIk {
                     st.offset = vec![0.0; nj];
                     // A new episode starts from the bank's state, held by the zero action
                     // (default targets): rate-limit from those, not from the sagged joints.
-                    if st.sent.is_empty() || env.episode_step(i) < command_steps {
+                    if st.sent.is_empty() || env.command_index(i) == 0 {
                         st.sent = q0.clone();
                     }
                 }
@@ -221,9 +224,8 @@ impl Controller for WholeBodyIk {
                     // Integral action on the arm only, once its targets have arrived: the legs
                     // close a kinematic loop through the ground, where per-joint integrators
                     // fight each other and tipped the robot over.
-                    let e = goal[j] - s.q[j];
-                    if j >= legs && st.sent[j] == goal[j] && e.abs() < 0.05 {
-                        st.offset[j] = (st.offset[j] + 0.1 * e).clamp(-0.2, 0.2);
+                    if j >= legs && st.sent[j] == goal[j] {
+                        integrate_sag(&mut st.offset[j], goal[j] - s.q[j]);
                     }
                     a[j] = ((st.sent[j] + st.offset[j] - q0[j]) / scale) as f32;
                 }

@@ -70,8 +70,8 @@ pub struct Args {
     pub out: PathBuf,
     /// Also run the baselines on the same commands: the IK baseline (damped-least-squares arm
     /// IK, legs at their default targets), the same re-solved each step with rate-limited
-    /// targets, the whole-body IK (small trunk motions, feet fixed), the zero action and, with a policy, the policy with
-    /// its base held fixed (the whole-body ablation).
+    /// targets, the whole-body IK (small trunk motions, feet fixed), the zero action and, with a
+    /// policy, the policy with its base held fixed (the whole-body ablation).
     #[arg(long)]
     pub baselines: bool,
     /// Payloads [kg], comma separated: "LO-HI" is uniform per episode, a number is fixed.

@@ -328,9 +328,9 @@ impl PoseTrackingEnv {
         self.tasks[i].step % self.shared.d.command_steps
     }
 
-    /// Control steps into env `i`'s current episode.
-    pub fn episode_step(&self, i: usize) -> usize {
-        self.tasks[i].step
+    /// Which command of its episode env `i` is on (0 = the first).
+    pub fn command_index(&self, i: usize) -> usize {
+        self.tasks[i].step / self.shared.d.command_steps
     }
 
     /// Curriculum levels per env.

@@ -282,7 +282,7 @@ pub fn foot_frames(robot: &Robot) -> Vec<Frame> {
         .config
         .feet
         .iter()
-        .map(|l| *robot.model.frame(l).expect("foot frame"))
+        .map(|l| *robot.model.frame(l).expect("validated by Robot::new"))
         .collect()
 }
 
