@@ -9,7 +9,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::task::commands::body_transform;
-use crate::task::config::CommandConfig;
+use crate::task::config::{ActionMode, CommandConfig};
 use crate::task::ik::{self, IkConfig, WholeBodyIkConfig};
 use crate::task::{CommandRecord, PoseTrackingEnv, Workspace};
 
@@ -110,7 +110,8 @@ fn integrate_sag(offset: &mut f64, e: f64) {
 /// stay put). Each step the arm re-solves from the measured trunk, warm-started at the plan, so
 /// it absorbs the trunk's sag and sway without drifting along its null space; all joint targets
 /// move toward their goals at a bounded rate (an arm that jumps to its solution throws the
-/// robot over), with a small integral term on the arm against the PD's sag. With
+/// robot over), with a small integral term on the arm against the PD's sag; in a
+/// target-velocity env it returns the goals, for [`TowardGoal`] to steer toward. With
 /// [`WholeBodyIkConfig::arm_only`] the trunk stays at its stance.
 pub struct WholeBodyIk {
     config: WholeBodyIkConfig,
@@ -193,7 +194,12 @@ impl Controller for WholeBodyIk {
         let nj = q0.len();
         let scale = env.shared.config.action_scale;
         let config = &self.config;
-        let max_step = config.max_rate * env.control_dt();
+        // In a target-velocity env the outputs are goals (see [`TowardGoal`]), which the env
+        // approaches at its own bounded rate.
+        let max_step = match env.shared.config.action_mode {
+            ActionMode::TargetVelocity { .. } => f64::INFINITY,
+            ActionMode::Position => config.max_rate * env.control_dt(),
+        };
         let legs = robot.group("legs").end;
         let arm_config = IkConfig::default();
         self.state
@@ -230,6 +236,30 @@ impl Controller for WholeBodyIk {
                     a[j] = ((st.sent[j] + st.offset[j] - q0[j]) / scale) as f32;
                 }
             });
+    }
+}
+
+/// A controller that writes position actions, in any env: in a target-velocity env its
+/// actions are read as goals, and each joint target steers toward its goal at the env's full
+/// rate, `a = clip((goal - q_target) / (max_rate · dt), ±1)` (so the arm IK becomes a
+/// rate-limited arm IK); in a position env, the inner controller unchanged.
+pub struct TowardGoal<C>(pub C);
+
+impl<C: Controller> Controller for TowardGoal<C> {
+    fn act(&mut self, env: &PoseTrackingEnv, actions: &mut [f32]) {
+        self.0.act(env, actions);
+        let c = &env.shared.config;
+        let ActionMode::TargetVelocity { max_rate } = c.action_mode else {
+            return;
+        };
+        let m = max_rate * env.control_dt();
+        let q0 = env.shared.robot.default_positions();
+        for (i, a) in actions.chunks_mut(q0.len()).enumerate() {
+            for ((a, &t), &q0) in a.iter_mut().zip(env.joint_targets(i)).zip(&q0) {
+                let goal = q0 + c.action_scale * (*a as f64).clamp(-c.action_clip, c.action_clip);
+                *a = ((goal - t) / m).clamp(-1.0, 1.0) as f32;
+            }
+        }
     }
 }
 

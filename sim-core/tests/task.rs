@@ -528,3 +528,79 @@ fn queued_commands_are_each_recorded_once_when_episodes_fail_on_a_boundary() {
     );
     assert!(counts.values().all(|&c| c == 1), "a command recorded twice");
 }
+
+/// In target-velocity mode an action of 1 moves every target by max_rate · dt per step, up to
+/// the joint limit, and `prev_actions` reports the applied target in position-action units.
+#[test]
+fn target_velocity_actions_integrate_within_the_joint_limits() {
+    use sim_core::task::config::ActionMode;
+    let c = TaskConfig {
+        action_mode: ActionMode::TargetVelocity { max_rate: 1.8 },
+        ..quiet_task()
+    };
+    let mut env = make_env(&[TerrainKind::Flat], c.clone(), 1);
+    let at = env
+        .shared
+        .policy_layout
+        .offset(ObsGroup::PrevActions)
+        .unwrap();
+    let m = 1.8 * env.control_dt();
+    let q0 = env.shared.robot.default_positions();
+    // Joint 0 runs toward its lower limit, every other one is asked for 2 (clipped to 1) or 0.
+    let lo = sim_core::task::ik::joint_limits(&env.shared.robot, 0).0;
+    let steps_to_limit = ((q0[0] - lo) / m).ceil() as usize;
+    let mut a = [0.0f32; 18];
+    a[0] = -1.0;
+    a[17] = 2.0;
+    for k in 1..=steps_to_limit + 2 {
+        let obs = env.step(&a).obs[at..at + 18].to_vec();
+        let t = env.joint_targets(0);
+        assert!(
+            (t[0] - (q0[0] - k as f64 * m).max(lo)).abs() < 1e-9,
+            "step {k}: {}",
+            t[0]
+        );
+        assert!((t[17] - (q0[17] + k as f64 * m).min(ik_upper(&env, 17))).abs() < 1e-9);
+        assert_eq!(t[5], q0[5]);
+        for j in 0..18 {
+            let want = (t[j] - q0[j]) / c.action_scale;
+            assert!((obs[j] as f64 - want).abs() < 1e-5, "step {k} joint {j}");
+        }
+    }
+    assert_eq!(env.joint_targets(0)[0], lo);
+}
+
+fn ik_upper(env: &PoseTrackingEnv, j: usize) -> f64 {
+    sim_core::task::ik::joint_limits(&env.shared.robot, j).1
+}
+
+/// Position controllers steered by `TowardGoal` in a target-velocity env: the rate-limited arm
+/// IK tracks as it does when it bounds its own targets in a position env.
+#[test]
+fn rate_limited_arm_ik_tracks_alike_in_a_target_velocity_env() {
+    use sim_core::eval::{self, TowardGoal, WholeBodyIk};
+    use sim_core::task::config::ActionMode;
+    use sim_core::task::ik::WholeBodyIkConfig;
+    let c = quiet_task();
+    let mut env = make_env(&[TerrainKind::Flat], c.clone(), 8);
+    let commands = eval::command_set(&env.shared.workspace, &c.commands, 16, 7);
+    let mut ik = WholeBodyIk::new(8, WholeBodyIkConfig::arm_only());
+    let own = eval::summarize(&eval::run(&mut env, &mut ik, &commands, |_, _| {}));
+    let mut env = make_env(
+        &[TerrainKind::Flat],
+        TaskConfig {
+            action_mode: ActionMode::TargetVelocity { max_rate: 1.8 },
+            ..c
+        },
+        8,
+    );
+    let mut ik = TowardGoal(WholeBodyIk::new(8, WholeBodyIkConfig::arm_only()));
+    let steered = eval::summarize(&eval::run(&mut env, &mut ik, &commands, |_, _| {}));
+    eprintln!("position env: {own:?}\ntarget-velocity env: {steered:?}");
+    assert!(
+        steered.failed == own.failed
+            && (steered.pos_mean_cm - own.pos_mean_cm).abs() < 0.5
+            && (steered.ori_mean_deg - own.ori_mean_deg).abs() < 0.5,
+        "target-velocity {steered:?} vs position {own:?}"
+    );
+}

@@ -43,6 +43,9 @@ pub struct Policy {
     /// Per joint (a single manifest value is broadcast).
     action_scale: Vec<f64>,
     action_clip: f64,
+    /// Target-velocity actions: the largest target change per step [rad]
+    /// (`extra.target_max_rate / policy_rate_hz`) and the limits targets are kept within.
+    velocity: Option<(f64, Vec<(f64, f64)>)>,
     scratch: RefCell<Scratch>,
     obs: Vec<f32>,
     raw: Vec<f32>,
@@ -119,6 +122,9 @@ impl Policy {
             targets: manifest.default_joint_positions.clone(),
             action_scale,
             action_clip: checked.action_clip,
+            velocity: checked
+                .velocity
+                .map(|(rate, limits)| (rate / manifest.policy_rate_hz, limits)),
             scratch,
             obs_spec,
             network,
@@ -203,7 +209,9 @@ impl Policy {
     }
 
     /// One control step: observation (with the action this policy returned last), network,
-    /// `q_target = q_default + action_scale · clip(a, ±action_clip)`. Non-finite network
+    /// `q_target = q_default + action_scale · clip(a, ±action_clip)`, or for a target-velocity
+    /// bundle (`extra.target_max_rate`) `q_target += target_max_rate / policy_rate_hz · clip(a,
+    /// ±1)` within `extra.joint_position_limits`. Non-finite network
     /// outputs become 0 and non-finite observation entries 0, as in training (see [`Stats`]).
     /// Returns the joint position targets in [`Policy::joint_names`] order.
     ///
@@ -213,17 +221,28 @@ impl Policy {
         let bad = self.obs_spec.build(state, &self.action, &mut self.obs);
         self.network
             .forward_with(&self.obs, &mut self.raw, self.scratch.get_mut());
-        let clip = self.action_clip;
         for i in 0..self.raw.len() {
             let r = self.raw[i];
             let a = if r.is_finite() {
-                (r as f64).clamp(-clip, clip)
+                r as f64
             } else {
                 self.stats.non_finite_actions += 1;
                 0.0
             };
-            self.action[i] = a;
-            self.targets[i] = self.action_scale[i] * a + self.obs_spec.default_q[i];
+            let (scale, q0) = (self.action_scale[i], self.obs_spec.default_q[i]);
+            match &self.velocity {
+                None => {
+                    self.action[i] = a.clamp(-self.action_clip, self.action_clip);
+                    self.targets[i] = scale * self.action[i] + q0;
+                }
+                // As the training env: the output is the target's speed, a fraction of the
+                // bound; the next observation sees the applied target.
+                Some((m, limits)) => {
+                    let (lo, hi) = limits[i];
+                    self.targets[i] = (self.targets[i] + m * a.clamp(-1.0, 1.0)).clamp(lo, hi);
+                    self.action[i] = (self.targets[i] - q0) / scale;
+                }
+            }
         }
         self.stats.steps += 1;
         self.stats.sanitized_observations += bad as u64;
@@ -246,7 +265,8 @@ impl Policy {
             .copy_from_slice(&self.manifest.default_joint_positions);
     }
 
-    /// The clipped, unscaled action of the last `act` (the next observation's `prev_actions`).
+    /// The clipped, unscaled action of the last `act`, the next observation's `prev_actions`
+    /// (for a target-velocity bundle, the applied target in position-action units).
     pub fn last_action(&self) -> &[f64] {
         &self.action
     }
@@ -276,6 +296,7 @@ struct Checked {
     activation: Activation,
     action_clip: f64,
     cube_side: f64,
+    velocity: Option<(f64, Vec<(f64, f64)>)>,
 }
 
 fn finite_all(field: &str, v: &[f64]) -> Result<(), LoadError> {
@@ -283,6 +304,44 @@ fn finite_all(field: &str, v: &[f64]) -> Result<(), LoadError> {
         Some(i) => Err(invalid(field, format!("entry {i} is not finite"))),
         None => Ok(()),
     }
+}
+
+/// `extra.joint_position_limits`: one `[lower, upper]` per joint, `null` for no bound.
+fn position_limits(m: &Manifest, n: usize) -> Result<Vec<(f64, f64)>, LoadError> {
+    const FIELD: &str = "extra.joint_position_limits";
+    let v = m
+        .extra
+        .get("joint_position_limits")
+        .ok_or_else(|| invalid(FIELD, "missing (a target-velocity bundle needs it)"))?;
+    let rows = v.as_array().filter(|r| r.len() == n).ok_or_else(|| {
+        invalid(
+            FIELD,
+            format!("must be an array of {n} [lower, upper] pairs"),
+        )
+    })?;
+    rows.iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let bound = |k: usize, none: f64| match r.get(k) {
+                Some(serde_json::Value::Null) => Some(none),
+                Some(x) => x.as_f64().filter(|x| x.is_finite()),
+                None => None,
+            };
+            match (
+                r.as_array().map(|a| a.len()),
+                bound(0, f64::NEG_INFINITY),
+                bound(1, f64::INFINITY),
+            ) {
+                (Some(2), Some(lo), Some(hi)) if lo <= hi => Ok((lo, hi)),
+                _ => Err(invalid(
+                    format!("{FIELD}[{i}]"),
+                    format!(
+                        "must be [lower, upper] with lower <= upper (null: unbounded), got {r}"
+                    ),
+                )),
+            }
+        })
+        .collect()
 }
 
 /// Everything checkable from the manifest alone.
@@ -411,11 +470,22 @@ fn check_manifest(m: &Manifest) -> Result<Checked, LoadError> {
         }
         None => 0.0,
     };
+    let velocity = match m.extra_f64("target_max_rate")? {
+        None => None,
+        Some(r) if r.is_finite() && r > 0.0 => Some((r, position_limits(m, n)?)),
+        Some(r) => {
+            return Err(invalid(
+                "extra.target_max_rate",
+                format!("must be finite and > 0 [rad/s], got {r}"),
+            ))
+        }
+    };
     Ok(Checked {
         layout,
         activation,
         action_clip,
         cube_side,
+        velocity,
     })
 }
 

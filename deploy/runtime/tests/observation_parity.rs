@@ -15,7 +15,7 @@ use rand_chacha::ChaCha8Rng;
 use sim_core::env::{BankConfig, InitialStateBank};
 use sim_core::physics::{PhysicsConfig, RobotState as SimState};
 use sim_core::robot::Robot;
-use sim_core::task::config::{CommandConfig, RandomizationConfig};
+use sim_core::task::config::{ActionMode, CommandConfig, RandomizationConfig};
 use sim_core::task::{PoseTrackingEnv, TaskConfig, Workspace};
 use sim_core::terrain::{Terrain, TerrainConfig, TerrainKind};
 use wbc_deploy::{Expectations, Policy, Pose, Quat, RobotState};
@@ -139,6 +139,15 @@ fn env_and_policy(f: &Fixture, config: TaskConfig, name: &str) -> (PoseTrackingE
         action_scale: vec![config.action_scale],
         action_clip: config.action_clip,
         cube_side: config.cube_side,
+        velocity: match config.action_mode {
+            ActionMode::Position => None,
+            ActionMode::TargetVelocity { max_rate } => Some((
+                max_rate,
+                (0..f.robot.num_joints())
+                    .map(|i| sim_core::task::ik::joint_limits(&f.robot, i))
+                    .collect(),
+            )),
+        },
         output_gain: 6.0,
         seed: 3,
     };
@@ -253,4 +262,50 @@ fn observation_matches_training_index_by_index() {
         random_actions(&mut env, &policy, 60, label);
         closed_loop(&mut env, &mut policy, 120, label);
     }
+}
+
+/// A target-velocity bundle: the runtime's targets must integrate the outputs exactly as the
+/// env's do (clipped to ±1, within the joint limits), and its observation (whose
+/// `prev_actions` is the applied target) must stay the env's index by index.
+#[test]
+fn target_velocity_actions_match_training() {
+    let f = fixture();
+    let config = TaskConfig {
+        action_mode: ActionMode::TargetVelocity { max_rate: 1.8 },
+        ..task_config(false)
+    };
+    let (mut env, mut policy) = env_and_policy(&f, config, "target-velocity");
+    env.reset_all();
+    policy.reset();
+    let mut state = policy.new_state();
+    let (mut saturated, mut resets) = (0, 0);
+    for step in 0..120 {
+        fill_state(env.sim(0).state(), &env.target(0), &mut state);
+        let targets = policy.try_act(&state).unwrap().to_vec();
+        assert_close(
+            policy.last_observation(),
+            &env.observations()[..policy.obs_dim()],
+            &format!("target-velocity step {step}"),
+        );
+        let raw = policy.last_output().to_vec();
+        saturated += raw.iter().filter(|r| r.abs() > 1.0).count();
+        let out = env.step(&raw);
+        let ended = out.terminated[0] != 0 || out.truncated[0] != 0;
+        if ended {
+            policy.reset();
+            resets += 1;
+        } else {
+            for (j, (&a, &b)) in targets.iter().zip(env.joint_targets(0)).enumerate() {
+                assert!(
+                    (a - b).abs() < 1e-12,
+                    "step {step} joint {j}: {a} vs env {b}"
+                );
+            }
+        }
+    }
+    assert!(
+        saturated > 0,
+        "the random policy should exceed ±1 sometimes"
+    );
+    eprintln!("target-velocity: 120 closed-loop steps match ({saturated} saturated outputs, {resets} resets)");
 }

@@ -370,6 +370,35 @@ fn invalid_robot_fields() {
             "files.weights",
         ),
         (
+            "max-rate-negative",
+            Box::new(|m| m["extra"]["target_max_rate"] = json!(-1.0)),
+            "extra.target_max_rate",
+        ),
+        (
+            "limits-missing",
+            Box::new(|m| m["extra"]["target_max_rate"] = json!(1.8)),
+            "extra.joint_position_limits",
+        ),
+        (
+            "limits-short",
+            Box::new(|m| {
+                m["extra"]["target_max_rate"] = json!(1.8);
+                m["extra"]["joint_position_limits"] = json!([[-1.0, 1.0]]);
+            }),
+            "extra.joint_position_limits",
+        ),
+        (
+            "limits-inverted",
+            Box::new(|m| {
+                let n = m["joint_names"].as_array().unwrap().len();
+                let mut l = vec![json!([null, null]); n];
+                l[2] = json!([1.0, -1.0]);
+                m["extra"]["target_max_rate"] = json!(1.8);
+                m["extra"]["joint_position_limits"] = json!(l);
+            }),
+            "extra.joint_position_limits[2]",
+        ),
+        (
             "hidden-zero",
             Box::new(|m| m["network"]["hidden_dims"] = json!([64, 0])),
             "network.hidden_dims[1]",

@@ -273,22 +273,24 @@ fn pretrain(
         action_dim: dims.action_dim,
     };
     let mut ppo = learner::Ppo::new(&config.train, dims)?;
+    // In a target-velocity env the experts' position targets become goals to steer toward.
+    use sim_core::eval::{ArmIk, TowardGoal, WholeBodyIk};
     let (mut expert, name): (Box<dyn sim_core::eval::Controller>, &str) = match expert {
         Expert::SmoothArm => (
-            Box::new(sim_core::eval::WholeBodyIk::new(
+            Box::new(TowardGoal(WholeBodyIk::new(
                 envs,
                 WholeBodyIkConfig::arm_only(),
-            )),
+            ))),
             "rate-limited arm IK",
         ),
         Expert::WholeBody => (
-            Box::new(sim_core::eval::WholeBodyIk::new(
+            Box::new(TowardGoal(WholeBodyIk::new(
                 envs,
                 WholeBodyIkConfig::default(),
-            )),
+            ))),
             "whole-body IK",
         ),
-        Expert::Arm => (Box::new(sim_core::eval::ArmIk::new(envs)), "arm IK"),
+        Expert::Arm => (Box::new(TowardGoal(ArmIk::new(envs))), "arm IK"),
     };
     eprintln!(
         "pretraining: {} rounds x {} steps x {envs} envs, DAgger of the {name} expert",

@@ -9,6 +9,7 @@ use std::net::SocketAddr;
 use std::sync::atomic::{AtomicBool, AtomicU64};
 use std::sync::{Arc, Mutex};
 
+use sim_core::task::config::ActionMode;
 use sim_core::task::{ObsGroup, ObsLayout};
 use wbc_net::{ActorRegistry, Limits, PolicyBroadcast, RefusalCounters, ServerSecurity};
 
@@ -55,6 +56,18 @@ pub fn robot_info(config: &RunConfig, robot: &sim_core::robot::Robot) -> RobotIn
         "action_clip".into(),
         serde_json::json!(config.sim.task.action_clip),
     );
+    if let ActionMode::TargetVelocity { max_rate } = config.sim.task.action_mode {
+        // The runtime integrates its targets: it needs the rate and the joint limits it clamps to.
+        extra.insert("target_max_rate".into(), serde_json::json!(max_rate));
+        let limits: Vec<_> = (0..robot.num_joints())
+            .map(|i| {
+                let (lo, hi) = sim_core::task::ik::joint_limits(robot, i);
+                let f = |v: f64| v.is_finite().then_some(v);
+                serde_json::json!([f(lo), f(hi)])
+            })
+            .collect();
+        extra.insert("joint_position_limits".into(), serde_json::json!(limits));
+    }
     extra.insert(
         "effort_limit".into(),
         serde_json::json!(robot

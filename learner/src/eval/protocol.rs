@@ -11,7 +11,7 @@ use nalgebra::Isometry3;
 use serde::Serialize;
 use sim_core::eval::{self, ArmIk, Controller, WholeBodyIk, ZeroAction};
 use sim_core::setup::{SimAssets, SimConfig};
-use sim_core::task::config::RandomizationConfig;
+use sim_core::task::config::{ActionMode, RandomizationConfig};
 use sim_core::task::ik::WholeBodyIkConfig;
 use sim_core::task::{CommandRecord, PoseTrackingEnv};
 use sim_core::terrain::{TerrainConfig, TerrainKind};
@@ -256,6 +256,14 @@ impl ControllerKind {
         }
     }
 
+    /// Whether this is the trained policy (in either set-up), not a model-based controller.
+    pub fn is_policy(self) -> bool {
+        matches!(
+            self,
+            ControllerKind::Policy | ControllerKind::PolicyBaseHeld
+        )
+    }
+
     /// Whether this controller runs with the robot's base held fixed in the world.
     pub fn holds_base(self) -> bool {
         self == ControllerKind::PolicyBaseHeld
@@ -285,18 +293,29 @@ pub struct EvalRun {
     pub missing: usize,
 }
 
-/// Builds an evaluation env and, on a grid, spreads its envs over the rows.
+/// Builds the evaluation env `kind` runs in and, on a grid, spreads its envs over the rows.
+/// The model-based controllers write position targets (and bound their rates themselves or
+/// not, as each is defined), so they run in position mode whatever the run config's
+/// `action_mode`: the arm IK baseline stays the one that jumps to its solution.
 pub fn make_env(
     config: &SimConfig,
     assets: &SimAssets,
     setup: &Setup,
+    kind: ControllerKind,
     num_envs: usize,
     seed: u64,
 ) -> Result<PoseTrackingEnv, String> {
-    let mut env = config.make_env(assets, num_envs, seed)?;
+    let mut env = if kind.is_policy() || config.task.action_mode.is_position() {
+        config.make_env(assets, num_envs, seed)?
+    } else {
+        let mut own = config.clone();
+        own.task.action_mode = ActionMode::Position;
+        own.make_env(assets, num_envs, seed)?
+    };
     if let Some(levels) = setup.levels(num_envs) {
         env.set_levels(&levels);
     }
+    env.set_hold_base(kind.holds_base());
     Ok(env)
 }
 
@@ -360,8 +379,7 @@ pub fn run_one(
     seed: u64,
     progress: &mut ProgressBar,
 ) -> Result<EvalRun, String> {
-    let mut env = make_env(config, assets, setup, num_envs, seed)?;
-    env.set_hold_base(kind.holds_base());
+    let mut env = make_env(config, assets, setup, kind, num_envs, seed)?;
     let mut c = AnyController::new(kind, policy, &env)?;
     let records = eval::run(&mut env, &mut c, commands, |done, _| progress.update(done));
     Ok(EvalRun {

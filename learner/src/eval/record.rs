@@ -202,8 +202,7 @@ pub fn record(
         .collect();
     let mut episodes = Vec::new();
     for &kind in &plan.controllers {
-        let mut env = make_env(&config, &flat.assets, &flat.setup, n, plan.seed)?;
-        env.set_hold_base(kind.holds_base());
+        let mut env = make_env(&config, &flat.assets, &flat.setup, kind, n, plan.seed)?;
         let mut c = AnyController::new(kind, plan.policy, &env)?;
         let dt = env.control_dt();
         let cmd_steps = (config.task.command_period / dt).round() as usize;

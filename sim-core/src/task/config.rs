@@ -19,6 +19,9 @@ pub struct TaskConfig {
     pub action_scale: f64,
     /// Actions are clipped to ±action_clip before scaling (legged_gym's 100).
     pub action_clip: f64,
+    /// How actions become joint targets (absent: `position`, the paper's).
+    #[serde(skip_serializing_if = "ActionMode::is_position")]
+    pub action_mode: ActionMode,
     pub commands: CommandConfig,
     pub observations: ObservationConfig,
     pub rewards: RewardConfig,
@@ -35,12 +38,36 @@ impl Default for TaskConfig {
             cube_side: 0.3,
             action_scale: 0.5,
             action_clip: 100.0,
+            action_mode: ActionMode::Position,
             commands: CommandConfig::default(),
             observations: ObservationConfig::default(),
             rewards: RewardConfig::default(),
             randomization: RandomizationConfig::default(),
             curriculum: CurriculumConfig::default(),
         }
+    }
+}
+
+/// How an action becomes joint position targets. In both modes the `prev_actions` observation
+/// is the applied target in position-action units, `(q_target - q_default) / action_scale`, so
+/// a policy always sees where its targets are.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "mode", rename_all = "snake_case")]
+pub enum ActionMode {
+    /// `q_target = q_default + action_scale · clip(a, ±action_clip)` (the paper, legged_gym).
+    Position,
+    /// `q_target += max_rate · dt · clip(a, ±1)`, kept within the joint limits: the action is
+    /// each target's speed as a fraction of `max_rate` [rad/s]. Targets move at a bounded rate
+    /// (an arm that jumps to its solution swings the trunk), and an expert's label near its
+    /// goal, `(goal - q_target) / (max_rate · dt)`, is a local, smooth function of the state,
+    /// where a position label is the global inverse-kinematics map (session 7: an MLP fitted
+    /// either kind of position label to 0.2-0.4 rad RMS).
+    TargetVelocity { max_rate: f64 },
+}
+
+impl ActionMode {
+    pub fn is_position(&self) -> bool {
+        *self == ActionMode::Position
     }
 }
 
@@ -287,6 +314,13 @@ impl TaskConfig {
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!("task.{name} must be finite and > 0, got {v}"));
+            }
+        }
+        if let ActionMode::TargetVelocity { max_rate } = self.action_mode {
+            if !(max_rate.is_finite() && max_rate > 0.0) {
+                return Err(format!(
+                    "task.action_mode.max_rate must be finite and > 0 [rad/s], got {max_rate}"
+                ));
             }
         }
         if self.tracking_window > self.command_period {

@@ -11,7 +11,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use super::commands::sample_command;
-use super::config::{CommandMode, TaskConfig};
+use super::config::{ActionMode, CommandMode, TaskConfig};
 use super::curriculum;
 use super::keypoints::{distances, keypoints, pose_error};
 use super::observation::{build, ObsInputs, ObsLayout};
@@ -73,6 +73,9 @@ struct TaskState {
     best: [f64; 3],
     action: Vec<f64>,
     prev_action: Vec<f64>,
+    /// The applied targets in position-action units (the `prev_actions` observation; in
+    /// position mode the clipped action itself).
+    applied: Vec<f64>,
     targets: Vec<f64>,
     prev_qd: Vec<f64>,
     leg_q_init: Vec<f64>,
@@ -178,17 +181,8 @@ impl PoseTrackingEnv {
                 CommandMode::PositionOnly => 0.0,
             },
             default_q: robot.default_positions(),
-            limits: robot
-                .joints
-                .iter()
-                .map(|j| {
-                    let mj = &robot.model.joints[j.model_joint];
-                    if mj.is_limited() {
-                        (mj.lower, mj.upper)
-                    } else {
-                        (f64::NEG_INFINITY, f64::INFINITY)
-                    }
-                })
+            limits: (0..robot.num_joints())
+                .map(|i| super::ik::joint_limits(&robot, i))
                 .collect(),
             legs: robot.group("legs"),
             ee: (ee.body, ee.pose),
@@ -223,6 +217,7 @@ impl PoseTrackingEnv {
                 best: [f64::INFINITY; 3],
                 action: vec![0.0; nj],
                 prev_action: vec![0.0; nj],
+                applied: vec![0.0; nj],
                 targets: d.default_q.clone(),
                 prev_qd: vec![0.0; nj],
                 leg_q_init: vec![0.0; d.legs.len()],
@@ -286,6 +281,11 @@ impl PoseTrackingEnv {
     }
     pub fn action_dim(&self) -> usize {
         self.shared.robot.num_joints()
+    }
+    /// Env `i`'s joint position targets as last applied (policy order; the default stance
+    /// after a reset).
+    pub fn joint_targets(&self, i: usize) -> &[f64] {
+        &self.tasks[i].targets
     }
     pub fn control_dt(&self) -> f64 {
         self.shared.d.control_dt
@@ -512,6 +512,7 @@ fn reset_episode(ctx: &Ctx, sim: &mut RobotSim, task: &mut TaskState, rng: &mut 
     task.leg_q_init.copy_from_slice(&s0.q[ctx.d.legs.clone()]);
     task.action.iter_mut().for_each(|a| *a = 0.0);
     task.prev_action.iter_mut().for_each(|a| *a = 0.0);
+    task.applied.iter_mut().for_each(|a| *a = 0.0);
     task.targets.copy_from_slice(&ctx.d.default_q);
     task.prev_qd.iter_mut().for_each(|v| *v = 0.0);
     task.command_errors.clear();
@@ -534,7 +535,7 @@ fn observe(
     let inp = ObsInputs {
         state: sim.state(),
         default_q: &ctx.d.default_q,
-        prev_action: &task.action,
+        prev_action: &task.applied,
         ee_keypoints: &ee_kp,
         target_keypoints: &task.target_kp,
         added_mass: task.added_mass,
@@ -569,15 +570,31 @@ fn step_env(
     let c = &ctx.config;
     let mut bad_actions = 0;
     std::mem::swap(&mut task.prev_action, &mut task.action);
+    let max_step = match c.action_mode {
+        ActionMode::Position => None,
+        ActionMode::TargetVelocity { max_rate } => Some(max_rate * d.control_dt),
+    };
     for (i, &a) in action.iter().enumerate() {
         let a = if a.is_finite() {
-            (a as f64).clamp(-c.action_clip, c.action_clip)
+            a as f64
         } else {
             bad_actions += 1;
             0.0
         };
-        task.action[i] = a;
-        task.targets[i] = c.action_scale * a + d.default_q[i];
+        match max_step {
+            None => {
+                task.action[i] = a.clamp(-c.action_clip, c.action_clip);
+                task.applied[i] = task.action[i];
+                task.targets[i] = c.action_scale * task.action[i] + d.default_q[i];
+            }
+            // Within the limits, so a target pushed past one does not wind up beyond reach.
+            Some(m) => {
+                task.action[i] = a.clamp(-1.0, 1.0);
+                let (lo, hi) = d.limits[i];
+                task.targets[i] = (task.targets[i] + m * task.action[i]).clamp(lo, hi);
+                task.applied[i] = (task.targets[i] - d.default_q[i]) / c.action_scale;
+            }
+        }
     }
     task.prev_qd.copy_from_slice(&sim.state().qd);
 

@@ -252,7 +252,8 @@ pub fn com_in_base(robot: &Robot, q: &[f64]) -> Vector3<f64> {
     c / m
 }
 
-fn joint_limits(robot: &Robot, i: usize) -> (f64, f64) {
+/// Joint `i`'s (policy order) position limits; ±∞ for an unlimited joint.
+pub fn joint_limits(robot: &Robot, i: usize) -> (f64, f64) {
     let j = &robot.model.joints[robot.joints[i].model_joint];
     if j.is_limited() {
         (j.lower, j.upper)

@@ -84,6 +84,8 @@ pub struct RandomBundle {
     pub action_scale: Vec<f64>,
     pub action_clip: f64,
     pub cube_side: f64,
+    /// Target-velocity bundles: `extra.target_max_rate` [rad/s] and `joint_position_limits`.
+    pub velocity: Option<(f64, Vec<(f64, f64)>)>,
     /// Multiplies the last layer, to push outputs past the clip.
     pub output_gain: f32,
     pub seed: u64,
@@ -110,6 +112,7 @@ impl RandomBundle {
             action_scale: vec![0.5],
             action_clip: 100.0,
             cube_side: 0.3,
+            velocity: None,
             output_gain: 1.0,
             seed: 7,
         }
@@ -148,6 +151,16 @@ impl RandomBundle {
             tensors.push(("obs_norm.std".into(), vec![obs_dim], std));
         }
         write_safetensors(&dir.join("policy.safetensors"), &tensors);
+        let mut extra =
+            json!({"action_clip": self.action_clip, "keypoint_cube_side": self.cube_side});
+        if let Some((r, limits)) = &self.velocity {
+            let f = |v: f64| v.is_finite().then_some(v);
+            extra["target_max_rate"] = json!(r);
+            extra["joint_position_limits"] = json!(limits
+                .iter()
+                .map(|&(l, h)| json!([f(l), f(h)]))
+                .collect::<Vec<_>>());
+        }
         let manifest = json!({
             "format_version": 1,
             "producer": "wbc-deploy tests",
@@ -159,7 +172,7 @@ impl RandomBundle {
             "stiffness": vec![80.0; nj],
             "damping": vec![2.0; nj],
             "policy_rate_hz": 50.0,
-            "extra": {"action_clip": self.action_clip, "keypoint_cube_side": self.cube_side},
+            "extra": extra,
             "network": {
                 "obs_dim": obs_dim,
                 "action_dim": nj,
