@@ -292,4 +292,25 @@ fn wbc_eval_refuses_bad_inputs_clearly() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("takes 50 observations"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
+
+    // A target-velocity bundle under a position-action config: refused before any episode.
+    let dir = tmp("velocity");
+    let src = root().join("assets/policies/default");
+    std::fs::copy(
+        src.join("policy.safetensors"),
+        dir.join("policy.safetensors"),
+    )
+    .unwrap();
+    let mut m: Value =
+        serde_json::from_str(&std::fs::read_to_string(src.join("manifest.json")).unwrap()).unwrap();
+    m["extra"]["target_max_rate"] = serde_json::json!(1.8);
+    std::fs::write(dir.join("manifest.json"), m.to_string()).unwrap();
+    let out = eval(&["--policy", dir.to_str().unwrap(), "--commands", "8"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("target-velocity actions at 1.8 rad/s") && err.contains("position actions"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{anyhow, bail, Context, Result};
 use clap::Parser;
+use sim_core::task::config::ActionMode;
 use sim_core::task::ObsLayout;
 use tch::Device;
 
@@ -108,6 +109,10 @@ struct Loaded {
     info: PolicyInfo,
     config: Option<PathBuf>,
     run_dir: Option<PathBuf>,
+    /// The action mode the policy was trained with, where a bundle's manifest says it:
+    /// `Some(Some(rate))` for target-velocity actions, `Some(None)` for
+    /// position actions.
+    trained_max_rate: Option<Option<f64>>,
 }
 
 fn load_bundle(dir: &Path) -> Result<Loaded> {
@@ -153,6 +158,12 @@ fn load_bundle(dir: &Path) -> Result<Loaded> {
             hidden_dims: Some(spec.hidden_dims),
             action_dim: Some(spec.action_dim),
         },
+        trained_max_rate: manifest.as_ref().map(|m| {
+            m.robot
+                .extra
+                .get("target_max_rate")
+                .and_then(|v| v.as_f64())
+        }),
         policy: Some(policy),
         config,
         run_dir: None,
@@ -199,9 +210,18 @@ fn load_checkpoint(path: &Path) -> Result<Loaded> {
             hidden_dims: Some(spec.hidden_dims),
             action_dim: Some(spec.action_dim),
         },
+        // Its sim config is the run's config.toml, found above unless --config overrides it.
+        trained_max_rate: None,
         config,
         run_dir,
     })
+}
+
+fn max_rate(mode: &ActionMode) -> Option<f64> {
+    match *mode {
+        ActionMode::Position => None,
+        ActionMode::TargetVelocity { max_rate } => Some(max_rate),
+    }
 }
 
 fn load_config(explicit: Option<&Path>, found: Option<&Path>) -> Result<(RunConfig, String)> {
@@ -251,6 +271,7 @@ pub fn run(args: Args) -> Result<()> {
                 },
                 config: None,
                 run_dir: None,
+                trained_max_rate: None,
             }
         }
     };
@@ -274,6 +295,22 @@ pub fn run(args: Args) -> Result<()> {
             ControllerKind::WholeBodyIk,
             ControllerKind::Zero,
         ]);
+    }
+    if let Some(trained) = loaded.trained_max_rate {
+        // Outputs read in the wrong action mode are nonsense: every command would fail.
+        let config_rate = max_rate(&config.sim.task.action_mode);
+        if trained != config_rate {
+            let say = |r: Option<f64>| match r {
+                None => "position actions".to_string(),
+                Some(r) => format!("target-velocity actions at {r} rad/s"),
+            };
+            bail!(
+                "the policy was trained with {}, the run config ({config_from}) {}: pass the \
+                 config it was trained with (--config)",
+                say(trained),
+                say(config_rate)
+            );
+        }
     }
     if let Some(p) = &loaded.policy {
         let nj = sim_core::setup::load_robot(&config.sim.robot)
