@@ -9,7 +9,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::task::commands::body_transform;
-use crate::task::config::{ActionMode, CommandConfig};
+use crate::task::config::CommandConfig;
 use crate::task::ik::{self, IkConfig, WholeBodyIkConfig};
 use crate::task::{CommandRecord, PoseTrackingEnv, Workspace};
 
@@ -196,9 +196,9 @@ impl Controller for WholeBodyIk {
         let config = &self.config;
         // In a target-velocity env the outputs are goals (see [`TowardGoal`]), which the env
         // approaches at its own bounded rate.
-        let max_step = match env.shared.config.action_mode {
-            ActionMode::TargetVelocity { .. } => f64::INFINITY,
-            ActionMode::Position => config.max_rate * env.control_dt(),
+        let max_step = match env.shared.config.action_mode.max_rate() {
+            Some(_) => f64::INFINITY,
+            None => config.max_rate * env.control_dt(),
         };
         let legs = robot.group("legs").end;
         let arm_config = IkConfig::default();
@@ -249,7 +249,7 @@ impl<C: Controller> Controller for TowardGoal<C> {
     fn act(&mut self, env: &PoseTrackingEnv, actions: &mut [f32]) {
         self.0.act(env, actions);
         let c = &env.shared.config;
-        let ActionMode::TargetVelocity { max_rate } = c.action_mode else {
+        let Some(max_rate) = c.action_mode.max_rate() else {
             return;
         };
         let m = max_rate * env.control_dt();

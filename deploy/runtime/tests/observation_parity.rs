@@ -139,15 +139,12 @@ fn env_and_policy(f: &Fixture, config: TaskConfig, name: &str) -> (PoseTrackingE
         action_scale: vec![config.action_scale],
         action_clip: config.action_clip,
         cube_side: config.cube_side,
-        velocity: match config.action_mode {
-            ActionMode::Position => None,
-            ActionMode::TargetVelocity { max_rate } => Some((
-                max_rate,
-                (0..f.robot.num_joints())
-                    .map(|i| sim_core::task::ik::joint_limits(&f.robot, i))
-                    .collect(),
-            )),
-        },
+        velocity: config.action_mode.max_rate().map(|max_rate| {
+            let limits = (0..f.robot.num_joints())
+                .map(|i| sim_core::task::ik::joint_limits(&f.robot, i))
+                .collect();
+            (max_rate, limits)
+        }),
         output_gain: 6.0,
         seed: 3,
     };

@@ -9,7 +9,6 @@ use std::net::SocketAddr;
 use std::sync::atomic::{AtomicBool, AtomicU64};
 use std::sync::{Arc, Mutex};
 
-use sim_core::task::config::ActionMode;
 use sim_core::task::{ObsGroup, ObsLayout};
 use wbc_net::{ActorRegistry, Limits, PolicyBroadcast, RefusalCounters, ServerSecurity};
 
@@ -56,7 +55,7 @@ pub fn robot_info(config: &RunConfig, robot: &sim_core::robot::Robot) -> RobotIn
         "action_clip".into(),
         serde_json::json!(config.sim.task.action_clip),
     );
-    if let ActionMode::TargetVelocity { max_rate } = config.sim.task.action_mode {
+    if let Some(max_rate) = config.sim.task.action_mode.max_rate() {
         // The runtime integrates its targets: it needs the rate and the joint limits it clamps to.
         extra.insert("target_max_rate".into(), serde_json::json!(max_rate));
         let limits: Vec<_> = (0..robot.num_joints())

@@ -4,7 +4,6 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{anyhow, bail, Context, Result};
 use clap::Parser;
-use sim_core::task::config::ActionMode;
 use sim_core::task::ObsLayout;
 use tch::Device;
 
@@ -217,13 +216,6 @@ fn load_checkpoint(path: &Path) -> Result<Loaded> {
     })
 }
 
-fn max_rate(mode: &ActionMode) -> Option<f64> {
-    match *mode {
-        ActionMode::Position => None,
-        ActionMode::TargetVelocity { max_rate } => Some(max_rate),
-    }
-}
-
 fn load_config(explicit: Option<&Path>, found: Option<&Path>) -> Result<(RunConfig, String)> {
     let path = explicit.or(found);
     match path {
@@ -298,7 +290,7 @@ pub fn run(args: Args) -> Result<()> {
     }
     if let Some(trained) = loaded.trained_max_rate {
         // Outputs read in the wrong action mode are nonsense: every command would fail.
-        let config_rate = max_rate(&config.sim.task.action_mode);
+        let config_rate = config.sim.task.action_mode.max_rate();
         if trained != config_rate {
             let say = |r: Option<f64>| match r {
                 None => "position actions".to_string(),

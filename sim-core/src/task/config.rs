@@ -60,14 +60,22 @@ pub enum ActionMode {
     /// each target's speed as a fraction of `max_rate` [rad/s]. Targets move at a bounded rate
     /// (an arm that jumps to its solution swings the trunk), and an expert's label near its
     /// goal, `(goal - q_target) / (max_rate · dt)`, is a local, smooth function of the state,
-    /// where a position label is the global inverse-kinematics map (session 7: an MLP fitted
-    /// either kind of position label to 0.2-0.4 rad RMS).
+    /// where a position label of the goal is the global inverse-kinematics map (session 7: the
+    /// policy MLP fitted that to 0.4 rad RMS after 4 passes, 0.2 rad after 50; docs/RESULTS.md).
     TargetVelocity { max_rate: f64 },
 }
 
 impl ActionMode {
     pub fn is_position(&self) -> bool {
         *self == ActionMode::Position
+    }
+
+    /// The targets' speed bound [rad/s] in target-velocity mode; none in position mode.
+    pub fn max_rate(&self) -> Option<f64> {
+        match *self {
+            ActionMode::Position => None,
+            ActionMode::TargetVelocity { max_rate } => Some(max_rate),
+        }
     }
 }
 
@@ -316,7 +324,7 @@ impl TaskConfig {
                 return Err(format!("task.{name} must be finite and > 0, got {v}"));
             }
         }
-        if let ActionMode::TargetVelocity { max_rate } = self.action_mode {
+        if let Some(max_rate) = self.action_mode.max_rate() {
             if !(max_rate.is_finite() && max_rate > 0.0) {
                 return Err(format!(
                     "task.action_mode.max_rate must be finite and > 0 [rad/s], got {max_rate}"

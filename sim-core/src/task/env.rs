@@ -11,7 +11,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use super::commands::sample_command;
-use super::config::{ActionMode, CommandMode, TaskConfig};
+use super::config::{CommandMode, TaskConfig};
 use super::curriculum;
 use super::keypoints::{distances, keypoints, pose_error};
 use super::observation::{build, ObsInputs, ObsLayout};
@@ -570,10 +570,7 @@ fn step_env(
     let c = &ctx.config;
     let mut bad_actions = 0;
     std::mem::swap(&mut task.prev_action, &mut task.action);
-    let max_step = match c.action_mode {
-        ActionMode::Position => None,
-        ActionMode::TargetVelocity { max_rate } => Some(max_rate * d.control_dt),
-    };
+    let max_step = c.action_mode.max_rate().map(|r| r * d.control_dt);
     for (i, &a) in action.iter().enumerate() {
         let a = if a.is_finite() {
             a as f64
