@@ -17,7 +17,7 @@ use std::time::Instant;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
-use sim_core::eval::Controller;
+use sim_core::eval::Relabel;
 use sim_core::task::{EpisodeEnd, PoseTrackingEnv};
 use tch::{Device, Kind, Tensor};
 
@@ -39,6 +39,9 @@ pub struct ImitationConfig {
     /// Std of the Gaussian noise added to the executed action (policy action units), so the
     /// data covers the states PPO's exploration will visit.
     pub noise_std: f64,
+    /// Extra samples per visited state, each the expert's label for another command near the
+    /// end effector (experts that can relabel: [`Relabel`]); 0 for none.
+    pub relabels: usize,
     pub seed: u64,
 }
 
@@ -52,6 +55,7 @@ impl Default for ImitationConfig {
             learning_rate: 1e-3,
             max_samples: 1_000_000,
             noise_std: 0.3,
+            relabels: 0,
             seed: 0,
         }
     }
@@ -71,6 +75,9 @@ impl ImitationConfig {
         }
         if !(self.noise_std >= 0.0 && self.noise_std.is_finite()) {
             return bad("noise_std must be finite and >= 0");
+        }
+        if self.relabels > 64 {
+            return bad("relabels must be <= 64 per visited state");
         }
         Ok(())
     }
@@ -124,8 +131,10 @@ impl Dataset {
         }
     }
 
-    fn push(&mut self, obs: &[f32], act: &[f32]) {
+    /// Adds a row; returns its ring position.
+    fn push(&mut self, obs: &[f32], act: &[f32]) -> i64 {
         let (od, ad) = (self.obs_dim, self.act_dim);
+        let at = self.next as i64;
         if self.len < self.capacity {
             self.obs.extend_from_slice(obs);
             self.act.extend_from_slice(act);
@@ -135,16 +144,7 @@ impl Dataset {
             self.act[self.next * ad..(self.next + 1) * ad].copy_from_slice(act);
         }
         self.next = (self.next + 1) % self.capacity;
-    }
-
-    /// Ring positions of the newest `rows` rows (all rows if fewer), oldest first.
-    fn newest(&self, rows: usize) -> Tensor {
-        let rows = rows.min(self.len);
-        let start = (self.next + self.capacity - rows) % self.capacity;
-        let idx: Vec<i64> = (0..rows)
-            .map(|k| ((start + k) % self.capacity) as i64)
-            .collect();
-        Tensor::from_slice(&idx)
+        at
     }
 
     fn tensors(&self, device: Device) -> (Tensor, Tensor) {
@@ -173,7 +173,7 @@ fn mse(policy: &Policy, obs: &Tensor, act: &Tensor) -> f64 {
 /// `on_round` sees each round's figures as it ends.
 pub fn imitate(
     env: &mut PoseTrackingEnv,
-    expert: &mut dyn Controller,
+    expert: &mut dyn Relabel,
     policy: &Policy,
     config: &ImitationConfig,
     mut on_round: impl FnMut(&RoundStats),
@@ -196,6 +196,7 @@ pub fn imitate(
     let mut executed = vec![0f32; n * ad];
     let mut own = vec![0f32; n * ad];
     let mut noise = vec![0f32; n * ad];
+    let (mut other_obs, mut other_label) = (vec![0f32; od], vec![0f32; ad]);
     let mut env_steps = 0u64;
     // Mini-batch permutations and the exploration noise come from torch's generator.
     tch::manual_seed(config.seed as i64);
@@ -207,6 +208,8 @@ pub fn imitate(
         let expert_drives: Vec<bool> = (0..n).map(|_| rng.random::<f64>() < beta).collect();
         let (mut pos, mut ori, mut commands) = (0.0, 0.0, 0usize);
         let (mut episodes, mut failed) = (0usize, 0usize);
+        // Ring positions of the visited states (not the relabelled copies) of this round.
+        let mut visited = Vec::with_capacity(config.steps_per_round * n);
         for _ in 0..config.steps_per_round {
             let obs = env.observations();
             expert.act(env, &mut labels);
@@ -235,7 +238,17 @@ pub fn imitate(
                 {
                     *e = a + z;
                 }
-                data.push(&obs[i * od..(i + 1) * od], &labels[rows]);
+                let row = &obs[i * od..(i + 1) * od];
+                visited.push(data.push(row, &labels[rows]));
+                for _ in 0..config.relabels {
+                    other_obs.copy_from_slice(row);
+                    if expert
+                        .relabel(env, i, &mut rng, &mut other_obs, &mut other_label)
+                        .is_some()
+                    {
+                        data.push(&other_obs, &other_label);
+                    }
+                }
             }
             env.step(&executed);
             env_steps += n as u64;
@@ -254,7 +267,8 @@ pub fn imitate(
         let (obs_all, act_all) = data.tensors(device);
         // The round's own states, before fitting: how far the policy is from the expert where
         // it (and the expert) now drive.
-        let new = data.newest(config.steps_per_round * n).to_device(device);
+        // (Positions the ring overwrote later in the round hold newer rows: still new states.)
+        let new = Tensor::from_slice(&visited).to_device(device);
         let mse_new_states = mse(
             policy,
             &obs_all.index_select(0, &new),
@@ -300,22 +314,21 @@ pub fn imitate(
 mod tests {
     use super::*;
 
-    /// After wrapping, the ring keeps the newest `capacity` rows and `newest` finds them oldest
-    /// first.
+    /// After wrapping, the ring keeps the newest `capacity` rows, at the positions `push`
+    /// returned.
     #[test]
-    fn ring_keeps_and_finds_the_newest_rows() {
+    fn ring_keeps_the_newest_rows_where_push_says() {
         let mut d = Dataset::new(1, 1, 3);
-        for v in 0..5 {
-            d.push(&[v as f32], &[-(v as f32)]);
-        }
+        let at: Vec<i64> = (0..5)
+            .map(|v| d.push(&[v as f32], &[-(v as f32)]))
+            .collect();
+        assert_eq!(at, vec![0, 1, 2, 0, 1]);
         let (obs, act) = d.tensors(Device::Cpu);
-        let values = |idx: Tensor| -> Vec<f32> {
-            let t = obs.index_select(0, &idx).view([-1]);
-            Vec::<f32>::try_from(&t).unwrap()
+        let values = |t: &Tensor, idx: &[i64]| -> Vec<f32> {
+            Vec::<f32>::try_from(&t.index_select(0, &Tensor::from_slice(idx)).view([-1])).unwrap()
         };
-        assert_eq!(values(d.newest(2)), vec![3.0, 4.0]);
-        assert_eq!(values(d.newest(10)), vec![2.0, 3.0, 4.0]);
-        let labels = Vec::<f32>::try_from(&act.index_select(0, &d.newest(1)).view([-1])).unwrap();
-        assert_eq!(labels, vec![-4.0]);
+        assert_eq!(values(&obs, &at[3..]), vec![3.0, 4.0]);
+        assert_eq!(values(&obs, &[2]), vec![2.0]);
+        assert_eq!(values(&act, &at[4..]), vec![-4.0]);
     }
 }

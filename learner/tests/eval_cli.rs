@@ -143,6 +143,7 @@ fn wbc_eval_writes_every_output_deterministically() {
         "policy_base_held",
         "arm_ik",
         "smooth_arm_ik",
+        "arm_rate",
         "whole_body_ik",
         "zero",
     ];

@@ -11,7 +11,7 @@ use learner::checkpoint::CheckpointManager;
 use learner::cluster::RunConfig;
 use learner::imitation::{imitate, ImitationConfig};
 use learner::{ActorCritic, ModelDims};
-use sim_core::eval::Controller;
+use sim_core::eval::{Controller, Relabel};
 use sim_core::task::PoseTrackingEnv;
 
 fn root() -> PathBuf {
@@ -29,6 +29,8 @@ fn smoke() -> RunConfig {
 struct LinearExpert {
     w: Vec<f32>,
 }
+
+impl Relabel for LinearExpert {}
 
 impl Controller for LinearExpert {
     fn act(&mut self, env: &PoseTrackingEnv, actions: &mut [f32]) {
@@ -72,6 +74,7 @@ fn dagger_fits_the_policy_to_the_expert_on_its_own_states() {
         learning_rate: 3e-3,
         max_samples: 10_000,
         noise_std: 0.1,
+        relabels: 0,
         seed: 3,
     };
     let mut seen = 0;

@@ -2,7 +2,7 @@
 //! the IK baseline, ablations) are measured on the same commands. Commands are spread over the
 //! env batch, three per 12 s episode as in training, and each is scored over its last 2 s.
 
-use nalgebra::{Isometry3, Point3};
+use nalgebra::{Isometry3, Point3, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -236,6 +236,250 @@ impl Controller for WholeBodyIk {
                     a[j] = ((st.sent[j] + st.offset[j] - q0[j]) / scale) as f32;
                 }
             });
+    }
+}
+
+/// Gains of [`ArmRate`].
+#[derive(Clone, Debug)]
+pub struct ArmRateConfig {
+    /// The DLS step's damping and orientation weight, and the goal solve's iterations.
+    pub arm: IkConfig,
+    /// Target speed per unit of remaining joint-space step [1/s]: the end effector closes its
+    /// error with this time constant's inverse while the targets' rate is not saturated.
+    pub gain: f64,
+    /// How far a target may lead its measured joint (the PD's sag under load needs some lead)
+    /// before the lead beyond is bled off [rad], so a blocked joint does not wind up.
+    pub lead: f64,
+    /// The near zone: within this position [m] and orientation [rad] error only the local law
+    /// acts; beyond twice either only the steering toward the goal; blended between. In task
+    /// space, not joint space, so a wrist a whole turn from the goal's is not steered back.
+    /// (64 flat evaluation commands, 0-2 kg: 0.3 m / 1 rad 14.1 cm / 13.2° with 6 failed, 0.5 m
+    /// / 1.5 rad 14.7 cm / 13.5° with 2, 0.8 m / 2 rad 18.3 cm / 18.1°, the local law alone
+    /// 27.9 cm / 26.5°; the wider zone makes more of each trajectory local, so learnable.)
+    pub near_pos: f64,
+    pub near_rot: f64,
+    /// Joint speed bound in a position env [rad/s] (a target-velocity env has its own).
+    pub max_rate: f64,
+    /// The share of [`Relabel`] commands drawn from the whole workspace (the rest near the end
+    /// effector).
+    pub far_relabels: f64,
+}
+
+impl Default for ArmRateConfig {
+    fn default() -> Self {
+        Self {
+            arm: IkConfig::default(),
+            gain: 4.0,
+            lead: 0.15,
+            near_pos: 0.5,
+            near_rot: 1.5,
+            max_rate: 1.8,
+            far_relabels: 0.25,
+        }
+    }
+}
+
+/// Resolved-rate arm control (differential IK), the local expert: near the command every arm
+/// target moves at `gain · Jᵀ(JJᵀ + λ²I)⁻¹ e`, with `e` the measured end-effector pose error in
+/// the base frame and `J` the arm's Jacobian at the measured joints; far from it (in task
+/// space, see [`ArmRateConfig::near_pos`]) the targets steer toward an IK solution solved once
+/// per command from the default arm pose, because the local law alone stalls at joint limits
+/// on commands behind and below the trunk. The legs' targets return to the stance; all target speeds are bounded. Near the
+/// command its action is a function of the state at hand that is zero where the error is
+/// zero: integrating it removes the PD's sag, and a policy imitating it inherits a fixed point
+/// at the command rather than at its own estimate of an IK solution. It writes target
+/// velocities in a target-velocity env and integrated targets in a position env (so it runs as
+/// a baseline in either).
+pub struct ArmRate {
+    config: ArmRateConfig,
+    /// Per env: the command and its IK goal (policy order).
+    goals: Vec<(Isometry3<f64>, Vec<f64>)>,
+}
+
+impl ArmRate {
+    pub fn new(num_envs: usize, config: ArmRateConfig) -> Self {
+        Self {
+            config,
+            goals: vec![(Isometry3::identity(), Vec::new()); num_envs],
+        }
+    }
+
+    /// The IK goal (policy order) for `target` (env-world frame) from env `i`'s state: the arm
+    /// solved from its default pose, the legs as they stand.
+    fn goal_for(&self, env: &PoseTrackingEnv, i: usize, target: &Isometry3<f64>) -> Vec<f64> {
+        let robot = &env.shared.robot;
+        let arm_start = robot.group("arm").start;
+        let s = env.sim(i).state();
+        let base = Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
+        let mut goal = robot.default_positions();
+        goal[..arm_start].copy_from_slice(&s.q[..arm_start]);
+        ik::solve(
+            robot,
+            &(base.inverse() * target),
+            &mut goal,
+            &self.config.arm,
+        );
+        goal
+    }
+
+    /// Env `i`'s action toward `target` (env-world frame) from the state at hand, given the
+    /// target's IK goal (`None`: the local law only, and `false` back when the target lies
+    /// outside the near zone, where the goal is needed).
+    fn action(
+        &self,
+        env: &PoseTrackingEnv,
+        i: usize,
+        target: &Isometry3<f64>,
+        goal: Option<&[f64]>,
+        a: &mut [f32],
+    ) -> bool {
+        let config = &self.config;
+        let robot = &env.shared.robot;
+        let q0 = robot.default_positions();
+        let c = &env.shared.config;
+        let env_rate = c.action_mode.max_rate();
+        let max_rate = env_rate.unwrap_or(config.max_rate);
+        let arm = robot.group("arm");
+        let s = env.sim(i).state();
+        let t = env.joint_targets(i);
+        let base = Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
+        let arm_joints: Vec<usize> = arm.clone().collect();
+        let mut q = s.q.clone();
+        let step = ik::dls_step(
+            robot,
+            &arm_joints,
+            &(base.inverse() * target),
+            &mut q,
+            &config.arm,
+        );
+        // How far the end effector is from the command, in units of the near zone.
+        let far = step.as_ref().map_or(f64::INFINITY, |(_, e)| {
+            let pos = Vector3::new(e[0], e[1], e[2]).norm();
+            let rot = e.fixed_rows::<3>(3).norm() / config.arm.rot_weight;
+            (pos / config.near_pos).max(rot / config.near_rot)
+        });
+        let w = (far - 1.0).clamp(0.0, 1.0);
+        if w > 0.0 && goal.is_none() {
+            return false;
+        }
+        for j in 0..q0.len() {
+            let rate = if arm.contains(&j) {
+                let lead = t[j] - s.q[j];
+                let excess = lead - lead.clamp(-config.lead, config.lead);
+                let local = step
+                    .as_ref()
+                    .map_or(0.0, |(dq, _)| dq[j - arm.start] - excess);
+                let toward = goal.map_or(0.0, |g| g[j] - t[j]);
+                config.gain * (w * toward + (1.0 - w) * local)
+            } else {
+                config.gain * (q0[j] - t[j])
+            };
+            let r = rate.clamp(-max_rate, max_rate);
+            a[j] = match env_rate {
+                Some(_) => (r / max_rate) as f32,
+                None => {
+                    let (lo, hi) = ik::joint_limits(robot, j);
+                    let next = (t[j] + r * env.control_dt()).clamp(lo, hi);
+                    ((next - q0[j]) / c.action_scale) as f32
+                }
+            };
+        }
+        true
+    }
+}
+
+impl Controller for ArmRate {
+    fn act(&mut self, env: &PoseTrackingEnv, actions: &mut [f32]) {
+        let nj = env.action_dim();
+        let mut goals = std::mem::take(&mut self.goals);
+        let this = &*self;
+        goals
+            .par_iter_mut()
+            .zip(actions.par_chunks_mut(nj))
+            .enumerate()
+            .for_each(|(i, ((target, goal), a))| {
+                if *target != env.target(i) || goal.is_empty() {
+                    *target = env.target(i);
+                    *goal = this.goal_for(env, i, target);
+                }
+                this.action(env, i, target, Some(goal), a);
+            });
+        self.goals = goals;
+    }
+}
+
+/// An expert that can label the state at hand for commands other than the env's own, so
+/// imitation sees many commands per visited state instead of the one being tracked (session 8:
+/// with one command per trajectory the policy fitted its data to MSE 0.04 and its own new
+/// states no better than a zero output).
+pub trait Relabel: Controller {
+    /// Draws another command for env `i`, rewrites the keypoint-error part of
+    /// its observation row `obs` for it, writes the expert's action for it into `label`, and
+    /// returns the command (env-world frame). Those that cannot (the default) return `None`.
+    fn relabel(
+        &self,
+        _env: &PoseTrackingEnv,
+        _i: usize,
+        _rng: &mut ChaCha8Rng,
+        _obs: &mut [f32],
+        _label: &mut [f32],
+    ) -> Option<Isometry3<f64>> {
+        None
+    }
+}
+
+/// A goal-steering expert's label depends on the goal it solved for its own command.
+impl<C: Controller> Relabel for TowardGoal<C> {}
+
+impl Relabel for ArmRate {
+    /// A share `far_relabels` of commands drawn from the workspace as the evaluation draws them
+    /// (their goal solved, the far law's labels), the rest within the near zone (the local law
+    /// alone), position and angle offsets uniform in magnitude so small errors, where precision
+    /// is won, are common.
+    fn relabel(
+        &self,
+        env: &PoseTrackingEnv,
+        i: usize,
+        rng: &mut ChaCha8Rng,
+        obs: &mut [f32],
+        label: &mut [f32],
+    ) -> Option<Isometry3<f64>> {
+        use rand::Rng;
+        if rng.random::<f64>() < self.config.far_relabels {
+            let s = env.sim(i).state();
+            let base = Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
+            let c = &env.shared.config.commands;
+            let target = crate::task::commands::heading_frame(&base)
+                * body_transform(c, &mut *rng)
+                * env.shared.workspace.draw(&mut *rng);
+            let goal = self.goal_for(env, i, &target);
+            self.action(env, i, &target, Some(&goal), label);
+            env.observe_other_target(i, &target, obs);
+            return Some(target);
+        }
+        let mut unit = || {
+            let v = Vector3::<f64>::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            );
+            v / v.norm().max(1e-9)
+        };
+        let (dp, axis) = (unit(), unit());
+        let ee = env.sim(i).state().ee_pose;
+        let target = Isometry3::from_parts(
+            nalgebra::Translation3::from(
+                ee.translation.vector + dp * rng.random_range(0.0..self.config.near_pos),
+            ),
+            nalgebra::UnitQuaternion::from_scaled_axis(
+                axis * rng.random_range(0.0..self.config.near_rot),
+            ) * ee.rotation,
+        );
+        if !self.action(env, i, &target, None, label) {
+            return None;
+        }
+        env.observe_other_target(i, &target, obs);
+        Some(target)
     }
 }
 

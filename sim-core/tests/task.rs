@@ -604,3 +604,92 @@ fn rate_limited_arm_ik_tracks_alike_in_a_target_velocity_env() {
         "target-velocity {steered:?} vs position {own:?}"
     );
 }
+
+/// The resolved-rate arm controller writes target velocities in a target-velocity env and
+/// integrated targets in a position env, the same motion either way; and, with no goal solved,
+/// it tracks the 16 commands no worse than the rate-limited arm IK, which steers toward a goal
+/// re-solved each step (measured: 16.3 cm / 13.0° mean, 6.9 cm / 4.8° median, against 22.3 cm /
+/// 21.3° and 23.7 cm / 19.5°).
+#[test]
+fn arm_rate_tracks_alike_in_both_action_modes() {
+    use sim_core::eval::{self, ArmRate, ArmRateConfig, WholeBodyIk};
+    use sim_core::task::config::ActionMode;
+    use sim_core::task::ik::WholeBodyIkConfig;
+    let c = quiet_task();
+    let mut env = make_env(&[TerrainKind::Flat], c.clone(), 8);
+    let commands = eval::command_set(&env.shared.workspace, &c.commands, 16, 7);
+    let mut ik = WholeBodyIk::new(8, WholeBodyIkConfig::arm_only());
+    let ik = eval::summarize(&eval::run(&mut env, &mut ik, &commands, |_, _| {}));
+    let mut env = make_env(&[TerrainKind::Flat], c.clone(), 8);
+    let mut rate = ArmRate::new(8, ArmRateConfig::default());
+    let own = eval::summarize(&eval::run(&mut env, &mut rate, &commands, |_, _| {}));
+    let mut env = make_env(
+        &[TerrainKind::Flat],
+        TaskConfig {
+            action_mode: ActionMode::TargetVelocity { max_rate: 1.8 },
+            ..c
+        },
+        8,
+    );
+    let steered = eval::summarize(&eval::run(&mut env, &mut rate, &commands, |_, _| {}));
+    eprintln!("rate-limited arm IK: {ik:?}\narm rate, position env: {own:?}\narm rate, target-velocity env: {steered:?}");
+    assert!(
+        steered.failed == own.failed
+            && (steered.pos_mean_cm - own.pos_mean_cm).abs() < 0.5
+            && (steered.ori_mean_deg - own.ori_mean_deg).abs() < 0.5,
+        "target-velocity {steered:?} vs position {own:?}"
+    );
+    assert!(
+        own.failed <= ik.failed
+            && own.pos_mean_cm < ik.pos_mean_cm + 1.0
+            && own.ori_mean_deg < ik.ori_mean_deg + 1.0,
+        "arm rate {own:?} vs rate-limited arm IK {ik:?}"
+    );
+}
+
+/// Relabelling for imitation: the keypoint-error part written for the env's own command is the
+/// env's own observation, and the resolved-rate expert's label for a drawn command is the
+/// action it takes once that command is the env's.
+#[test]
+fn arm_rate_relabels_consistently_with_the_env() {
+    use rand::SeedableRng;
+    use sim_core::eval::{ArmRate, ArmRateConfig, Controller, Relabel};
+    use sim_core::task::config::ActionMode;
+    let mut c = quiet_task();
+    c.action_mode = ActionMode::TargetVelocity { max_rate: 1.8 };
+    let mut env = make_env(&[TerrainKind::Flat], c, 4);
+    let (od, ad) = (env.obs_dim(), env.action_dim());
+    let mut expert = ArmRate::new(4, ArmRateConfig::default());
+    let mut actions = vec![0f32; 4 * ad];
+    for _ in 0..20 {
+        expert.act(&env, &mut actions);
+        env.step(&actions);
+    }
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    for i in 0..4 {
+        let own = env.observations()[i * od..(i + 1) * od].to_vec();
+        let mut row = own.clone();
+        env.observe_other_target(i, &env.target(i), &mut row);
+        assert_eq!(row, own, "env {i}: own command rewritten differently");
+        let mut label = vec![0f32; ad];
+        let target = expert
+            .relabel(&env, i, &mut rng, &mut row, &mut label)
+            .expect("relabelled");
+        assert_ne!(row, own);
+        env.set_target(i, target);
+        expert.act(&env, &mut actions);
+        let max_diff = label
+            .iter()
+            .zip(&actions[i * ad..(i + 1) * ad])
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f32, f32::max);
+        assert!(
+            max_diff < 1e-6,
+            "env {i}: label vs action differ by {max_diff}"
+        );
+        assert!(
+            label.iter().any(|v| v.abs() > 1e-3),
+            "env {i}: label all zero"
+        );
+    }
+}

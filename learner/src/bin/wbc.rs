@@ -48,6 +48,7 @@ enum Expert {
     SmoothArm,
     WholeBody,
     Arm,
+    ArmRate,
 }
 
 #[derive(Subcommand)]
@@ -84,7 +85,9 @@ enum Cmd {
         run: RunArgs,
         /// The expert: `smooth-arm` (arm IK re-solved each step, rate-limited targets, trunk at
         /// its stance), `whole-body` (the same plus small trunk motions, feet fixed) or `arm`
-        /// (the arm IK baseline, whose targets jump to each solution).
+        /// (the arm IK baseline, whose targets jump to each solution) or `arm-rate` (resolved-rate
+        /// arm control: a gain times the DLS step from the measured joints, no goal solved; its
+        /// action is zero at the command, so it suits a target-velocity env).
         #[arg(long, value_enum, default_value_t = Expert::SmoothArm)]
         expert: Expert,
         /// Environments stepped together (on this process's rayon pool).
@@ -102,6 +105,13 @@ enum Cmd {
         /// Exploration noise std on the executed actions (action units).
         #[arg(long, default_value_t = 0.3)]
         noise: f64,
+        /// Extra samples per visited state, each labelled for another command near the end
+        /// effector (the `arm-rate` expert only; others ignore it).
+        #[arg(long, default_value_t = 0)]
+        relabels: usize,
+        /// Data set capacity [samples]; the oldest are overwritten beyond it.
+        #[arg(long, default_value_t = 1_000_000)]
+        max_samples: usize,
     },
     /// Export the newest valid checkpoint of a run as a deployment bundle.
     Export {
@@ -274,8 +284,8 @@ fn pretrain(
     };
     let mut ppo = learner::Ppo::new(&config.train, dims)?;
     // In a target-velocity env the experts' position targets become goals to steer toward.
-    use sim_core::eval::{ArmIk, TowardGoal, WholeBodyIk};
-    let (mut expert, name): (Box<dyn sim_core::eval::Controller>, &str) = match expert {
+    use sim_core::eval::{ArmIk, ArmRate, ArmRateConfig, TowardGoal, WholeBodyIk};
+    let (mut expert, name): (Box<dyn sim_core::eval::Relabel>, &str) = match expert {
         Expert::SmoothArm => (
             Box::new(TowardGoal(WholeBodyIk::new(
                 envs,
@@ -291,6 +301,10 @@ fn pretrain(
             "whole-body IK",
         ),
         Expert::Arm => (Box::new(TowardGoal(ArmIk::new(envs))), "arm IK"),
+        Expert::ArmRate => (
+            Box::new(ArmRate::new(envs, ArmRateConfig::default())),
+            "resolved-rate arm",
+        ),
     };
     eprintln!(
         "pretraining: {} rounds x {} steps x {envs} envs, DAgger of the {name} expert",
@@ -404,6 +418,8 @@ fn main() -> Result<()> {
             steps,
             epochs,
             noise,
+            relabels,
+            max_samples,
         } => {
             let config = load_config(&run)?;
             let imitation = learner::imitation::ImitationConfig {
@@ -411,6 +427,8 @@ fn main() -> Result<()> {
                 steps_per_round: steps,
                 epochs,
                 noise_std: noise,
+                relabels,
+                max_samples,
                 seed: config.train.seed,
                 ..Default::default()
             };

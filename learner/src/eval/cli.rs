@@ -70,7 +70,8 @@ pub struct Args {
     pub out: PathBuf,
     /// Also run the baselines on the same commands: the IK baseline (damped-least-squares arm
     /// IK, legs at their default targets), the same re-solved each step with rate-limited
-    /// targets, the whole-body IK (small trunk motions, feet fixed), the zero action and, with a
+    /// targets, resolved-rate arm control (targets move along the DLS step from the measured
+    /// joints, no goal solved near the command), the whole-body IK (small trunk motions, feet fixed), the zero action and, with a
     /// policy, the policy with its base held fixed (the whole-body ablation).
     #[arg(long)]
     pub baselines: bool,
@@ -284,6 +285,7 @@ pub fn run(args: Args) -> Result<()> {
         controllers.extend([
             ControllerKind::ArmIk,
             ControllerKind::SmoothArmIk,
+            ControllerKind::ArmRate,
             ControllerKind::WholeBodyIk,
             ControllerKind::Zero,
         ]);

@@ -76,6 +76,7 @@ pub fn color(c: ControllerKind) -> RGBColor {
         ControllerKind::PolicyBaseHeld => RGBColor(44, 160, 44),
         ControllerKind::ArmIk => RGBColor(255, 127, 14),
         ControllerKind::SmoothArmIk => RGBColor(188, 189, 34),
+        ControllerKind::ArmRate => RGBColor(23, 190, 207),
         ControllerKind::WholeBodyIk => RGBColor(148, 103, 189),
         ControllerKind::Zero => RGBColor(110, 110, 110),
     }

@@ -9,7 +9,7 @@ use std::fmt;
 
 use nalgebra::Isometry3;
 use serde::Serialize;
-use sim_core::eval::{self, ArmIk, Controller, WholeBodyIk, ZeroAction};
+use sim_core::eval::{self, ArmIk, ArmRate, ArmRateConfig, Controller, WholeBodyIk, ZeroAction};
 use sim_core::setup::{SimAssets, SimConfig};
 use sim_core::task::config::{ActionMode, RandomizationConfig};
 use sim_core::task::ik::WholeBodyIkConfig;
@@ -239,6 +239,9 @@ pub enum ControllerKind {
     /// The arm IK re-solved each step from the measured trunk, its targets rate-limited, the
     /// trunk held at its stance (the default imitation expert).
     SmoothArmIk,
+    /// Resolved-rate arm control: targets move at a gain times the DLS step toward the
+    /// command from the measured joints (no goal solved), legs at the stance.
+    ArmRate,
     /// The same with small trunk motions planned by whole-body IK, feet fixed.
     WholeBodyIk,
     Zero,
@@ -251,6 +254,7 @@ impl ControllerKind {
             ControllerKind::PolicyBaseHeld => "policy_base_held",
             ControllerKind::ArmIk => "arm_ik",
             ControllerKind::SmoothArmIk => "smooth_arm_ik",
+            ControllerKind::ArmRate => "arm_rate",
             ControllerKind::WholeBodyIk => "whole_body_ik",
             ControllerKind::Zero => "zero",
         }
@@ -276,6 +280,7 @@ impl ControllerKind {
             ControllerKind::PolicyBaseHeld => "policy, base held",
             ControllerKind::ArmIk => "IK baseline (arm only)",
             ControllerKind::SmoothArmIk => "arm IK, rate-limited",
+            ControllerKind::ArmRate => "arm resolved-rate",
             ControllerKind::WholeBodyIk => "whole-body IK (feet fixed)",
             ControllerKind::Zero => "zero action",
         }
@@ -324,6 +329,7 @@ pub enum AnyController<'a> {
     Policy(PolicyController<'a>),
     ArmIk(ArmIk),
     WholeBodyIk(WholeBodyIk),
+    ArmRate(ArmRate),
     Zero(ZeroAction),
 }
 
@@ -345,6 +351,9 @@ impl<'a> AnyController<'a> {
                 env.num_envs(),
                 WholeBodyIkConfig::arm_only(),
             )),
+            ControllerKind::ArmRate => {
+                AnyController::ArmRate(ArmRate::new(env.num_envs(), ArmRateConfig::default()))
+            }
             ControllerKind::WholeBodyIk => AnyController::WholeBodyIk(WholeBodyIk::new(
                 env.num_envs(),
                 WholeBodyIkConfig::default(),
@@ -360,6 +369,7 @@ impl Controller for AnyController<'_> {
             AnyController::Policy(c) => c.act(env, actions),
             AnyController::ArmIk(c) => c.act(env, actions),
             AnyController::WholeBodyIk(c) => c.act(env, actions),
+            AnyController::ArmRate(c) => c.act(env, actions),
             AnyController::Zero(c) => c.act(env, actions),
         }
     }

@@ -169,6 +169,16 @@ fn find<'a>(
         .find(|r| r.controller == c && r.mass == mass && r.terrain == terrain && r.level == level)
 }
 
+/// The columns after the policy's own, in order.
+const BASELINE_COLUMNS: [ControllerKind; 6] = [
+    ControllerKind::PolicyBaseHeld,
+    ControllerKind::ArmIk,
+    ControllerKind::SmoothArmIk,
+    ControllerKind::ArmRate,
+    ControllerKind::WholeBodyIk,
+    ControllerKind::Zero,
+];
+
 fn failed(s: &Summary) -> String {
     format!("{}/{}", s.failed, s.commands)
 }
@@ -237,20 +247,10 @@ pub fn markdown(res: &Results) -> String {
             head.push("policy ori [°] mean / median / p90".into());
             head.push("policy failed".into());
         }
-        if has(ControllerKind::PolicyBaseHeld) {
-            head.push("policy, base held pos [cm] / ori [°] (failed)".into());
-        }
-        if has(ControllerKind::ArmIk) {
-            head.push("IK baseline pos [cm] / ori [°] (failed)".into());
-        }
-        if has(ControllerKind::SmoothArmIk) {
-            head.push("arm IK, rate-limited pos [cm] / ori [°] (failed)".into());
-        }
-        if has(ControllerKind::WholeBodyIk) {
-            head.push("whole-body IK pos [cm] / ori [°] (failed)".into());
-        }
-        if has(ControllerKind::Zero) {
-            head.push("zero action pos [cm] / ori [°] (failed)".into());
+        for c in BASELINE_COLUMNS {
+            if has(c) {
+                head.push(format!("{} pos [cm] / ori [°] (failed)", c.title()));
+            }
         }
         head.push("paper pos [cm] / ori [°]".into());
         let _ = writeln!(s, "| {} |", head.join(" | "));
@@ -278,13 +278,7 @@ pub fn markdown(res: &Results) -> String {
                     None => cells.extend(["—".into(), "—".into(), "—".into()]),
                 }
             }
-            for c in [
-                ControllerKind::PolicyBaseHeld,
-                ControllerKind::ArmIk,
-                ControllerKind::SmoothArmIk,
-                ControllerKind::WholeBodyIk,
-                ControllerKind::Zero,
-            ] {
+            for c in BASELINE_COLUMNS {
                 if has(c) {
                     cells.push(match find(rows, c, m, "flat", None) {
                         Some(r) => format!(
@@ -313,16 +307,10 @@ pub fn markdown(res: &Results) -> String {
 
     let grid_terrains: Vec<&String> = p.terrains.iter().filter(|t| *t != "flat").collect();
     if !grid_terrains.is_empty() {
-        let ctrls: Vec<ControllerKind> = [
-            ControllerKind::Policy,
-            ControllerKind::ArmIk,
-            ControllerKind::SmoothArmIk,
-            ControllerKind::WholeBodyIk,
-            ControllerKind::Zero,
-        ]
-        .into_iter()
-        .filter(|&c| has(c))
-        .collect();
+        let ctrls: Vec<ControllerKind> = std::iter::once(ControllerKind::Policy)
+            .chain(BASELINE_COLUMNS.into_iter().filter(|c| !c.holds_base()))
+            .filter(|&c| has(c))
+            .collect();
         let _ = writeln!(
             s,
             "## Per terrain kind (all {} levels), mean pos [cm] / ori [°] (failed)\n",

@@ -14,7 +14,7 @@ use super::commands::sample_command;
 use super::config::{CommandMode, TaskConfig};
 use super::curriculum;
 use super::keypoints::{distances, keypoints, pose_error};
-use super::observation::{build, ObsInputs, ObsLayout};
+use super::observation::{build, keypoint_error, ObsGroup, ObsInputs, ObsLayout};
 use super::rewards::{self, StepMeasures, NUM_TERMS};
 use super::workspace::Workspace;
 use crate::env::InitialStateBank;
@@ -321,6 +321,23 @@ impl PoseTrackingEnv {
             &t.target_kp,
         );
         t.window_err = (0.0, 0.0, 0);
+    }
+
+    /// Rewrites the keypoint-error part of env `i`'s policy observation row `obs` as if its
+    /// command were `target` (env-world frame), for the state at hand: an expert's label for
+    /// another command then pairs with the observation it belongs to (imitation's relabelling).
+    pub fn observe_other_target(&self, i: usize, target: &Isometry3<f64>, obs: &mut [f32]) {
+        let Some(at) = self.shared.policy_layout.offset(ObsGroup::KeypointError) else {
+            return;
+        };
+        let s = self.sims[i].state();
+        let side = self.shared.d.side;
+        keypoint_error(
+            &s.base_rot.inverse(),
+            &keypoints(&s.ee_pose, side),
+            &keypoints(target, side),
+            &mut obs[at..at + 9],
+        );
     }
 
     /// Control steps into the current command (1 = the first step after it was set).

@@ -45,17 +45,44 @@ fn error(target: &Isometry3<f64>, at: &Isometry3<f64>, w: f64) -> Vector6<f64> {
     Vector6::new(dp.x, dp.y, dp.z, w * dr.x, w * dr.y, w * dr.z)
 }
 
+/// One damped-least-squares step of the arm joints (the `arm` group, in group order) from `q`
+/// (policy order) toward `target` (base frame): `Jᵀ (J Jᵀ + λ² I)⁻¹ e`, with `e` the pose error
+/// (orientation weighted by `c.rot_weight`) and `J` its finite-difference Jacobian. Returns the
+/// step and the error `e`; `None` where the system is singular.
+pub fn dls_step(
+    robot: &Robot,
+    arm: &[usize],
+    target: &Isometry3<f64>,
+    q: &mut [f64],
+    c: &IkConfig,
+) -> Option<(DVector<f64>, Vector6<f64>)> {
+    let h = 1e-6;
+    let at = ee_in_base(robot, q);
+    let e = error(target, &at, c.rot_weight);
+    let mut jac = DMatrix::zeros(6, arm.len());
+    for (k, &i) in arm.iter().enumerate() {
+        let q0 = q[i];
+        q[i] = q0 + h;
+        let de = error(&ee_in_base(robot, q), &at, c.rot_weight);
+        q[i] = q0;
+        jac.set_column(k, &(de / h));
+    }
+    let jt = jac.transpose();
+    let a = &jac * &jt + DMatrix::identity(6, 6) * (c.damping * c.damping);
+    let y = a.lu().solve(&DVector::from_column_slice(e.as_slice()))?;
+    Some((jt * y, e))
+}
+
 /// Solves for the arm joints (the `arm` group) that put the end effector at `target` (base
 /// frame), starting from `q` (policy order, updated in place; other joints untouched), within
 /// the joint limits. Returns the remaining (position, orientation) error.
 pub fn solve(robot: &Robot, target: &Isometry3<f64>, q: &mut [f64], c: &IkConfig) -> (f64, f64) {
     let arm: Vec<usize> = robot.group("arm").collect();
     let limits: Vec<(f64, f64)> = arm.iter().map(|&i| joint_limits(robot, i)).collect();
-    let n = arm.len();
-    let h = 1e-6;
     for _ in 0..c.iterations {
-        let at = ee_in_base(robot, q);
-        let e = error(target, &at, c.rot_weight);
+        let Some((dq, e)) = dls_step(robot, &arm, target, q, c) else {
+            break;
+        };
         let (pe, re) = (
             Vector3::new(e[0], e[1], e[2]).norm(),
             e.fixed_rows::<3>(3).norm() / c.rot_weight,
@@ -63,20 +90,6 @@ pub fn solve(robot: &Robot, target: &Isometry3<f64>, q: &mut [f64], c: &IkConfig
         if pe < c.tol_pos && re < c.tol_rot {
             break;
         }
-        let mut jac = DMatrix::zeros(6, n);
-        for (k, &i) in arm.iter().enumerate() {
-            let q0 = q[i];
-            q[i] = q0 + h;
-            let de = error(&ee_in_base(robot, q), &at, c.rot_weight);
-            q[i] = q0;
-            jac.set_column(k, &(de / h));
-        }
-        let jt = jac.transpose();
-        let a = &jac * &jt + DMatrix::identity(6, 6) * (c.damping * c.damping);
-        let Some(y) = a.lu().solve(&DVector::from_column_slice(e.as_slice())) else {
-            break;
-        };
-        let dq = jt * y;
         for (k, &i) in arm.iter().enumerate() {
             q[i] = (q[i] + dq[k].clamp(-0.3, 0.3)).clamp(limits[k].0, limits[k].1);
         }

@@ -82,6 +82,20 @@ impl ObsLayout {
     }
 }
 
+/// The `KeypointError` group: measured minus target keypoints, rotated into the base frame
+/// by `base_inv`, keypoint-major, into `out[..9]`.
+pub fn keypoint_error(
+    base_inv: &UnitQuaternion<f64>,
+    ee: &[Point3<f64>; 3],
+    target: &[Point3<f64>; 3],
+    out: &mut [f32],
+) {
+    for k in 0..3 {
+        let d = base_inv * (ee[k] - target[k]);
+        (0..3).for_each(|i| out[3 * k + i] = d[i] as f32);
+    }
+}
+
 /// What an observation is built from besides the robot state.
 pub struct ObsInputs<'a> {
     pub state: &'a RobotState,
@@ -125,10 +139,7 @@ pub fn build<R: Rng>(
             ObsGroup::JointVel => (0..n).for_each(|i| put(i, s.qd[i])),
             ObsGroup::PrevActions => (0..n).for_each(|i| put(i, inp.prev_action[i])),
             ObsGroup::KeypointError => {
-                for k in 0..3 {
-                    let d = base_inv * (inp.ee_keypoints[k] - inp.target_keypoints[k]);
-                    (0..3).for_each(|i| put(3 * k + i, d[i]));
-                }
+                keypoint_error(&base_inv, inp.ee_keypoints, inp.target_keypoints, dst)
             }
             ObsGroup::AddedMass => put(0, inp.added_mass),
             ObsGroup::FootForces => (0..n).for_each(|i| put(i, s.foot_force[i] / 100.0)),
