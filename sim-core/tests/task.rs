@@ -608,7 +608,7 @@ fn rate_limited_arm_ik_tracks_alike_in_a_target_velocity_env() {
 /// The resolved-rate arm controller writes target velocities in a target-velocity env and
 /// integrated targets in a position env, the same motion either way; and, with no goal solved,
 /// it tracks the 16 commands no worse than the rate-limited arm IK, which steers toward a goal
-/// re-solved each step (measured: 16.3 cm / 13.0° mean, 6.9 cm / 4.8° median, against 22.3 cm /
+/// re-solved each step (measured: 15.0 cm / 11.4° mean, 7.0 cm / 8.0° median, against 22.3 cm /
 /// 21.3° and 23.7 cm / 19.5°).
 #[test]
 fn arm_rate_tracks_alike_in_both_action_modes() {
