@@ -39,8 +39,8 @@ pub struct ImitationConfig {
     /// Std of the Gaussian noise added to the executed action (policy action units), so the
     /// data covers the states PPO's exploration will visit.
     pub noise_std: f64,
-    /// Extra samples per visited state, each the expert's label for another command near the
-    /// end effector (experts that can relabel: [`Relabel`]); 0 for none.
+    /// Extra samples per visited state, each the expert's label for another command (experts
+    /// that can relabel: [`Relabel`]); 0 for none.
     pub relabels: usize,
     pub seed: u64,
 }
@@ -180,6 +180,16 @@ pub fn imitate(
 ) -> Result<Vec<RoundStats>> {
     config.validate()?;
     let (n, od, ad) = (env.num_envs(), env.obs_dim(), env.action_dim());
+    if config.relabels > 0
+        && config.max_samples < config.steps_per_round * n * (1 + config.relabels)
+    {
+        // Else relabelled rows would overwrite the round's visited ones before they are scored.
+        return Err(Error::Config(format!(
+            "imitation: max_samples {} cannot hold one round of {} visited and relabelled rows",
+            config.max_samples,
+            config.steps_per_round * n * (1 + config.relabels)
+        )));
+    }
     if (policy.obs_dim(), policy.action_dim()) != (od, ad) {
         return Err(Error::Data(format!(
             "policy is {}→{}, the env {od}→{ad}",
@@ -267,7 +277,8 @@ pub fn imitate(
         let (obs_all, act_all) = data.tensors(device);
         // The round's own states, before fitting: how far the policy is from the expert where
         // it (and the expert) now drive.
-        // (Positions the ring overwrote later in the round hold newer rows: still new states.)
+        // (Without relabels, a position the ring overwrote later in the round holds a newer
+        // visited row: still a new state; with them the ring must hold the round, see above.)
         let new = Tensor::from_slice(&visited).to_device(device);
         let mse_new_states = mse(
             policy,

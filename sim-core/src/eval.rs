@@ -23,8 +23,17 @@ pub fn command_set(
 ) -> Vec<Isometry3<f64>> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     (0..n)
-        .map(|_| body_transform(config, &mut rng) * workspace.draw(&mut rng))
+        .map(|_| draw_command(workspace, config, &mut rng))
         .collect()
+}
+
+/// One command relative to the heading frame: T∆ · (workspace pose).
+fn draw_command(
+    workspace: &Workspace,
+    config: &CommandConfig,
+    rng: &mut ChaCha8Rng,
+) -> Isometry3<f64> {
+    body_transform(config, &mut *rng) * workspace.draw(&mut *rng)
 }
 
 /// Something that turns observations into actions for a whole batch.
@@ -284,9 +293,9 @@ impl Default for ArmRateConfig {
 /// the base frame and `J` the arm's Jacobian at the measured joints; far from it (in task
 /// space, see [`ArmRateConfig::near_pos`]) the targets steer toward an IK solution solved once
 /// per command from the default arm pose, because the local law alone stalls at joint limits
-/// on commands behind and below the trunk. The legs' targets return to the stance; all target speeds are bounded. Near the
-/// command its action is a function of the state at hand that is zero where the error is
-/// zero: integrating it removes the PD's sag, and a policy imitating it inherits a fixed point
+/// on commands behind and below the trunk. The legs' targets return to the stance; all target
+/// speeds are bounded. Near the command its action is a function of the state at hand that is
+/// zero where the error is zero: integrating it removes the PD's sag, and a policy imitating it inherits a fixed point
 /// at the command rather than at its own estimate of an IK solution. It writes target
 /// velocities in a target-velocity env and integrated targets in a position env (so it runs as
 /// a baseline in either).
@@ -448,10 +457,8 @@ impl Relabel for ArmRate {
         if rng.random::<f64>() < self.config.far_relabels {
             let s = env.sim(i).state();
             let base = Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
-            let c = &env.shared.config.commands;
             let target = crate::task::commands::heading_frame(&base)
-                * body_transform(c, &mut *rng)
-                * env.shared.workspace.draw(&mut *rng);
+                * draw_command(&env.shared.workspace, &env.shared.config.commands, rng);
             let goal = self.goal_for(env, i, &target);
             self.action(env, i, &target, Some(&goal), label);
             env.observe_other_target(i, &target, obs);

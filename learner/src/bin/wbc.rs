@@ -86,8 +86,8 @@ enum Cmd {
         /// The expert: `smooth-arm` (arm IK re-solved each step, rate-limited targets, trunk at
         /// its stance), `whole-body` (the same plus small trunk motions, feet fixed) or `arm`
         /// (the arm IK baseline, whose targets jump to each solution) or `arm-rate` (resolved-rate
-        /// arm control: a gain times the DLS step from the measured joints, no goal solved; its
-        /// action is zero at the command, so it suits a target-velocity env).
+        /// arm control: near the command a gain times the DLS step from the measured joints,
+        /// zero at the command; far from it, steering toward a solved goal; it can relabel).
         #[arg(long, value_enum, default_value_t = Expert::SmoothArm)]
         expert: Expert,
         /// Environments stepped together (on this process's rayon pool).
@@ -105,8 +105,9 @@ enum Cmd {
         /// Exploration noise std on the executed actions (action units).
         #[arg(long, default_value_t = 0.3)]
         noise: f64,
-        /// Extra samples per visited state, each labelled for another command near the end
-        /// effector (the `arm-rate` expert only; others ignore it).
+        /// Extra samples per visited state, each labelled for another command (three quarters
+        /// near the end effector, a quarter from the workspace; the `arm-rate` expert only,
+        /// others ignore it).
         #[arg(long, default_value_t = 0)]
         relabels: usize,
         /// Data set capacity [samples]; the oldest are overwritten beyond it.

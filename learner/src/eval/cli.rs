@@ -71,8 +71,9 @@ pub struct Args {
     /// Also run the baselines on the same commands: the IK baseline (damped-least-squares arm
     /// IK, legs at their default targets), the same re-solved each step with rate-limited
     /// targets, resolved-rate arm control (targets move along the DLS step from the measured
-    /// joints, no goal solved near the command), the whole-body IK (small trunk motions, feet fixed), the zero action and, with a
-    /// policy, the policy with its base held fixed (the whole-body ablation).
+    /// joints, no goal solved near the command), the whole-body IK (small trunk motions, feet
+    /// fixed), the zero action and, with a policy, the policy with its base held fixed (the
+    /// whole-body ablation).
     #[arg(long)]
     pub baselines: bool,
     /// Payloads [kg], comma separated: "LO-HI" is uniform per episode, a number is fixed.

@@ -239,8 +239,8 @@ pub enum ControllerKind {
     /// The arm IK re-solved each step from the measured trunk, its targets rate-limited, the
     /// trunk held at its stance (the default imitation expert).
     SmoothArmIk,
-    /// Resolved-rate arm control: targets move at a gain times the DLS step toward the
-    /// command from the measured joints (no goal solved), legs at the stance.
+    /// Resolved-rate arm control: near the command targets move at a gain times the DLS step
+    /// from the measured joints, far from it toward a solved goal; legs at the stance.
     ArmRate,
     /// The same with small trunk motions planned by whole-body IK, feet fixed.
     WholeBodyIk,
