@@ -147,7 +147,10 @@ async fn session(
         .sim
         .make_env(a, args.num_envs, reg.seed_base)
         .map_err(|e| anyhow!(e))?;
-    if let Some(levels) = levels.filter(|l| l.len() == args.num_envs) {
+    // Levels saved by a curriculum mean nothing to a run without one (an ablation resumed
+    // from a curriculum run keeps the levels it drew).
+    let levels = levels.filter(|l| l.len() == args.num_envs && config.sim.task.curriculum.enabled);
+    if let Some(levels) = levels {
         env.set_levels(&levels);
     }
     if env.obs_dim() != layout.obs_dim

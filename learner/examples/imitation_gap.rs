@@ -64,7 +64,7 @@ fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
     let ckpt = Checkpoint::load(std::path::Path::new(&args[1]), Device::Cpu)?;
     let config =
-        RunConfig::from_toml(&std::fs::read_to_string(&args[2])?).map_err(anyhow::Error::msg)?;
+        RunConfig::from_file(std::path::Path::new(&args[2])).map_err(anyhow::Error::msg)?;
     let n_cmd: usize = args.get(3).map_or(64, |s| s.parse().unwrap());
     let ac = ActorCritic::from_checkpoint(&ckpt, Device::Cpu)?;
     let sim = eval_sim_config(&config.sim, &Setup::Flat, MassSpec::Uniform(0.0, 2.0));

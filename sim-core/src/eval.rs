@@ -6,7 +6,7 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::task::commands::body_transform;
 use crate::task::config::CommandConfig;
@@ -569,17 +569,28 @@ pub fn run(
     records.into_iter().flatten().collect()
 }
 
-/// Error statistics of a set of command records.
-#[derive(Clone, Debug, Serialize)]
+/// Error statistics of a set of command records. The statistics are NaN when every command
+/// failed; JSON writes NaN as `null`, and reading takes `null` back as NaN.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     pub commands: usize,
     pub failed: usize,
+    #[serde(deserialize_with = "nan_if_null")]
     pub pos_mean_cm: f64,
+    #[serde(deserialize_with = "nan_if_null")]
     pub pos_median_cm: f64,
+    #[serde(deserialize_with = "nan_if_null")]
     pub pos_p90_cm: f64,
+    #[serde(deserialize_with = "nan_if_null")]
     pub ori_mean_deg: f64,
+    #[serde(deserialize_with = "nan_if_null")]
     pub ori_median_deg: f64,
+    #[serde(deserialize_with = "nan_if_null")]
     pub ori_p90_deg: f64,
+}
+
+fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 fn quantile(sorted: &[f64], q: f64) -> f64 {

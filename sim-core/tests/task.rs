@@ -47,9 +47,18 @@ fn quiet_task() -> TaskConfig {
 }
 
 fn make_env(kinds: &[TerrainKind], config: TaskConfig, n: usize) -> PoseTrackingEnv {
+    make_env_levels(kinds, config, n, 1)
+}
+
+fn make_env_levels(
+    kinds: &[TerrainKind],
+    config: TaskConfig,
+    n: usize,
+    levels: usize,
+) -> PoseTrackingEnv {
     let robot = alma();
     let terrain =
-        Arc::new(Terrain::generate(&TerrainConfig::one_column_per_kind(kinds, 1)).unwrap());
+        Arc::new(Terrain::generate(&TerrainConfig::one_column_per_kind(kinds, levels)).unwrap());
     let physics = PhysicsConfig::default();
     let tiles: Vec<usize> = (0..terrain.tiles().len()).collect();
     let bank = Arc::new(InitialStateBank::build(
@@ -65,6 +74,42 @@ fn make_env(kinds: &[TerrainKind], config: TaskConfig, n: usize) -> PoseTracking
     ));
     let ws = Arc::new(Workspace::sample(&robot, &config.commands));
     PoseTrackingEnv::new(robot, terrain, bank, ws, config, physics, n, 11).unwrap()
+}
+
+/// With the curriculum on, every robot's level moves after its episode; with it off robots
+/// keep the levels they were spread over at the start.
+#[test]
+fn curriculum_off_keeps_the_random_start_levels() {
+    let run = |enabled: bool| {
+        let mut c = quiet_task();
+        c.curriculum.enabled = enabled;
+        c.curriculum.max_init_level = 3;
+        // Everyone moves: up when a window closed (any error promotes), down when none did.
+        c.curriculum.promote_position = 1e3;
+        c.curriculum.promote_orientation_deg = 1e3;
+        c.episode_length = 1.0;
+        c.command_period = 1.0;
+        c.tracking_window = 0.5;
+        let mut env = make_env_levels(&[TerrainKind::Flat], c, 16, 4);
+        let start = env.levels();
+        let zeros = vec![0.0f32; 16 * env.action_dim()];
+        for _ in 0..60 {
+            env.step(&zeros);
+        }
+        (start, env.levels())
+    };
+    let (start, end) = run(false);
+    let mut distinct = start.clone();
+    distinct.sort();
+    distinct.dedup();
+    assert!(distinct.len() >= 2, "start levels {start:?} are not spread");
+    assert_eq!(start, end, "without a curriculum no robot changes level");
+    let (start, end) = run(true);
+    let moved = start.iter().zip(&end).filter(|(a, b)| a != b).count();
+    assert!(
+        moved > 0,
+        "the curriculum moved nobody: {start:?} -> {end:?}"
+    );
 }
 
 #[test]

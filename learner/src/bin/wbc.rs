@@ -128,10 +128,7 @@ enum Cmd {
 
 fn load_config(a: &RunArgs) -> Result<RunConfig> {
     let mut c = match &a.config {
-        Some(p) => RunConfig::from_toml(
-            &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
-        )
-        .map_err(|e| anyhow!("{}: {e}", p.display()))?,
+        Some(p) => RunConfig::from_file(p).map_err(|e| anyhow!(e))?,
         None => RunConfig::embedded(),
     };
     if let Some(i) = a.iterations {

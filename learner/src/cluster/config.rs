@@ -2,7 +2,7 @@
 //! their environments from (sent to them verbatim at registration), `[train]` the PPO learner,
 //! `[cluster]` how learner and actors cooperate.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -86,6 +86,19 @@ impl RunConfig {
         Ok(c)
     }
 
+    /// Reads a run config file. A top-level `extends = "base.toml"` (relative to the file) takes
+    /// every key of that file and overrides what this one states, table by table, so a variant
+    /// (an ablation, say) says only what it changes. Chains are followed; a cycle is an error.
+    pub fn from_file(path: &Path) -> Result<Self, String> {
+        let table = read_extended(path, &mut Vec::new())?;
+        let c: RunConfig = table
+            .try_into()
+            .map_err(|e| format!("{}: run config: {e}", path.display()))?;
+        c.validate()
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        Ok(c)
+    }
+
     pub fn validate(&self) -> Result<(), String> {
         self.sim.task.validate()?;
         self.sim.terrain.validate().map_err(|e| e.to_string())?;
@@ -108,5 +121,141 @@ impl RunConfig {
     pub fn hash(&self) -> String {
         let d = Sha256::digest(self.to_toml().as_bytes());
         d[..8].iter().map(|b| format!("{b:02x}")).collect()
+    }
+}
+
+/// The TOML table of `path` with its `extends` chain merged under it; `seen` holds the files
+/// already on the chain (cycle detection).
+fn read_extended(path: &Path, seen: &mut Vec<PathBuf>) -> Result<toml::Table, String> {
+    let canonical = path
+        .canonicalize()
+        .map_err(|e| format!("reading {}: {e}", path.display()))?;
+    if seen.contains(&canonical) {
+        return Err(format!(
+            "{}: `extends` chain loops back to this file",
+            path.display()
+        ));
+    }
+    seen.push(canonical);
+    let text =
+        std::fs::read_to_string(path).map_err(|e| format!("reading {}: {e}", path.display()))?;
+    let mut table: toml::Table =
+        toml::from_str(&text).map_err(|e| format!("{}: run config: {e}", path.display()))?;
+    let Some(base) = table.remove("extends") else {
+        return Ok(table);
+    };
+    let base = base
+        .as_str()
+        .ok_or_else(|| format!("{}: `extends` must be a file path string", path.display()))?;
+    let base_path = path.parent().unwrap_or(Path::new(".")).join(base);
+    let mut merged = read_extended(&base_path, seen)?;
+    merge_into(&mut merged, table);
+    Ok(merged)
+}
+
+/// Overrides `base` with `over`: tables merge key by key, anything else (arrays included) is
+/// replaced whole.
+fn merge_into(base: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge_into(b, o),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A fresh scratch directory per test.
+    fn scratch(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("wbc-config-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
+    #[test]
+    fn extends_overrides_key_by_key() {
+        let dir = scratch("override");
+        write(
+            &dir,
+            "base.toml",
+            "[train]\nseed = 7\n[sim.task.rewards]\ntracking = { weight = 13.0, sigma = 0.2 }\n\
+             termination = { weight = -50.0 }\n",
+        );
+        std::fs::create_dir(dir.join("sub")).unwrap();
+        let child = write(
+            &dir.join("sub"),
+            "child.toml",
+            "extends = \"../base.toml\"\n[sim.task.rewards]\ntracking = { weight = 2.0, sigma = 0.15 }\n",
+        );
+        let c = RunConfig::from_file(&child).unwrap();
+        assert_eq!(c.train.seed, 7);
+        assert_eq!(c.sim.task.rewards.tracking.weight, 2.0);
+        assert_eq!(c.sim.task.rewards.tracking.sigma, 0.15);
+        assert_eq!(c.sim.task.rewards.termination.weight, -50.0);
+        // Without `extends` the file is read as it is.
+        let base = RunConfig::from_file(&dir.join("base.toml")).unwrap();
+        assert_eq!(base.sim.task.rewards.tracking.weight, 13.0);
+    }
+
+    #[test]
+    fn extends_errors_name_the_problem() {
+        let dir = scratch("errors");
+        let a = write(&dir, "a.toml", "extends = \"b.toml\"\n");
+        write(&dir, "b.toml", "extends = \"a.toml\"\n");
+        let e = RunConfig::from_file(&a).unwrap_err();
+        assert!(e.contains("loops back"), "{e}");
+        let m = write(&dir, "m.toml", "extends = \"missing.toml\"\n");
+        let e = RunConfig::from_file(&m).unwrap_err();
+        assert!(e.contains("missing.toml"), "{e}");
+        let n = write(&dir, "n.toml", "extends = 3\n");
+        assert!(RunConfig::from_file(&n).unwrap_err().contains("file path"));
+        let u = write(&dir, "u.toml", "extends = \"c.toml\"\n[train]\nsead = 1\n");
+        write(&dir, "c.toml", "");
+        let e = RunConfig::from_file(&u).unwrap_err();
+        assert!(e.contains("u.toml") && e.contains("sead"), "{e}");
+    }
+
+    /// Every shipped config loads, and each ablation differs from the training config in what
+    /// it says it ablates and in nothing else.
+    #[test]
+    fn shipped_configs_load_and_ablations_change_one_thing() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs");
+        let train = RunConfig::from_file(&root.join("train.toml")).unwrap();
+        for name in ["default.toml", "smoke.toml"] {
+            RunConfig::from_file(&root.join(name)).unwrap();
+        }
+        let ablation = |name: &str| {
+            RunConfig::from_file(&root.join("ablations").join(name))
+                .unwrap_or_else(|e| panic!("{e}"))
+        };
+        use sim_core::task::config::{CommandMode, TrackingKernel};
+        let mut expect = train.clone();
+        expect.sim.task.rewards.tracking_kernel = TrackingKernel::PositionOrientation;
+        expect.sim.task.rewards.tracking.sigma = 0.15;
+        assert_eq!(ablation("position_orientation.toml"), expect);
+        let mut expect = train.clone();
+        expect.sim.task.commands.mode = CommandMode::PositionOnly;
+        assert_eq!(ablation("position_only.toml"), expect);
+        let mut expect = train.clone();
+        expect.sim.task.curriculum.enabled = false;
+        expect.sim.task.curriculum.max_init_level = expect.sim.terrain.num_rows - 1;
+        assert_eq!(ablation("no_curriculum.toml"), expect);
+        assert_eq!(
+            std::fs::read_dir(root.join("ablations")).unwrap().count(),
+            3,
+            "a new ablation config needs its line here"
+        );
     }
 }

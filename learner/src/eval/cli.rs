@@ -9,7 +9,7 @@ use tch::Device;
 
 use super::protocol::{self, parse_terrains, ControllerKind, MassSpec, Plan, Setup};
 use super::report::{self, PolicyInfo, ProtocolInfo};
-use super::{curves, plots, record};
+use super::{compare, curves, plots, record};
 use crate::checkpoint::{Checkpoint, CheckpointManager};
 use crate::cluster::RunConfig;
 use crate::export::Manifest;
@@ -36,7 +36,9 @@ TrueType font: DejaVu Sans (Debian package fonts-dejavu-core) is found by itself
 Examples:
   wbc-eval --policy runs/default/export --baselines
   wbc-eval --checkpoint runs/default --commands 1000 --terrains all --levels 5 --record 4
-  wbc-eval --baselines --commands 200 --masses 0-2,4.5        (baselines only, no policy)";
+  wbc-eval --baselines --commands 200 --masses 0-2,4.5        (baselines only, no policy)
+  wbc-eval --compare full=runs/eval-a --compare pos-only=runs/eval-b \
+           --compare arm-ik=runs/eval-a:arm_ik --out runs/compare";
 
 #[derive(Parser, Debug, Clone)]
 #[command(
@@ -102,6 +104,12 @@ pub struct Args {
     /// No progress line on stderr.
     #[arg(long)]
     pub quiet: bool,
+    /// Evaluate nothing: compare earlier evaluations of the same command set (LABEL=DIR, an
+    /// earlier --out, for its policy; LABEL=DIR:arm_ik for one of its baselines; at least two)
+    /// in one table, with paired means over the commands all of them completed, into
+    /// --out/comparison.md and comparison.json.
+    #[arg(long, value_name = "LABEL=DIR[:CONTROLLER]", conflicts_with_all = ["policy", "checkpoint", "baselines"])]
+    pub compare: Vec<String>,
 }
 
 /// The policy and what the report says about it; `config` is a run config found next to it.
@@ -222,13 +230,32 @@ fn load_config(explicit: Option<&Path>, found: Option<&Path>) -> Result<(RunConf
     let path = explicit.or(found);
     match path {
         Some(p) => {
-            let text =
-                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            let c = RunConfig::from_toml(&text).map_err(|e| anyhow!("{}: {e}", p.display()))?;
+            let c = RunConfig::from_file(p).map_err(|e| anyhow!(e))?;
             Ok((c, p.display().to_string()))
         }
         None => Ok((RunConfig::embedded(), "the embedded default".into())),
     }
+}
+
+/// `--compare`: the table of earlier evaluations, written and printed.
+fn run_compare(args: &Args) -> Result<()> {
+    let inputs = args
+        .compare
+        .iter()
+        .map(|s| compare::Input::parse(s))
+        .collect::<std::result::Result<Vec<_>, _>>()
+        .map_err(|e| anyhow!(e))?;
+    let cells = compare::compare(&inputs).map_err(|e| anyhow!(e))?;
+    let md = compare::markdown(&inputs, &cells);
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    std::fs::write(args.out.join("comparison.md"), &md)?;
+    std::fs::write(
+        args.out.join("comparison.json"),
+        serde_json::to_string_pretty(&cells)?,
+    )?;
+    print!("{md}");
+    Ok(())
 }
 
 /// Parses `--masses`.
@@ -247,6 +274,9 @@ pub fn parse_masses(s: &str) -> Result<Vec<MassSpec>> {
 
 /// Everything `wbc-eval` does.
 pub fn run(args: Args) -> Result<()> {
+    if !args.compare.is_empty() {
+        return run_compare(&args);
+    }
     if args.commands == 0 {
         bail!("--commands must be >= 1");
     }

@@ -12,9 +12,11 @@
 //! - [`curves`]: training scalars from `metrics.csv` or TensorBoard event files.
 //! - [`record`]: `episodes.html`, a self-contained episode viewer.
 //! - [`progress`]: the progress line on stderr.
+//! - [`compare`]: `--compare`, one table of earlier evaluations of several policies.
 //! - [`cli`]: the command line (`learner/src/bin/wbc_eval.rs` only parses and calls it).
 
 pub mod cli;
+pub mod compare;
 pub mod controller;
 pub mod curves;
 pub mod plots;

@@ -224,6 +224,8 @@ pub fn eval_sim_config(base: &SimConfig, setup: &Setup, mass: MassSpec) -> SimCo
     };
     c.task.observations.noise = false;
     c.task.curriculum.enabled = false;
+    // Every env starts on level 0; a grid set-up then places them (`Setup::levels`).
+    c.task.curriculum.max_init_level = 0;
     c
 }
 
@@ -248,6 +250,22 @@ pub enum ControllerKind {
 }
 
 impl ControllerKind {
+    /// Every controller, the policy first (the report's column order).
+    pub const ALL: [ControllerKind; 7] = [
+        ControllerKind::Policy,
+        ControllerKind::PolicyBaseHeld,
+        ControllerKind::ArmIk,
+        ControllerKind::SmoothArmIk,
+        ControllerKind::ArmRate,
+        ControllerKind::WholeBodyIk,
+        ControllerKind::Zero,
+    ];
+
+    /// The controller [`Self::name`] names.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|c| c.name() == name)
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             ControllerKind::Policy => "policy",
@@ -325,26 +343,26 @@ pub fn make_env(
 }
 
 /// One of the evaluated controllers.
-pub enum AnyController<'a> {
-    Policy(PolicyController<'a>),
+pub enum AnyController {
+    Policy(PolicyController),
     ArmIk(ArmIk),
     WholeBodyIk(WholeBodyIk),
     ArmRate(ArmRate),
     Zero(ZeroAction),
 }
 
-impl<'a> AnyController<'a> {
+impl AnyController {
     /// The controller `kind` for `env` (the policy is checked against the env's dimensions).
     pub fn new(
         kind: ControllerKind,
-        policy: Option<&'a Policy>,
+        policy: Option<&Policy>,
         env: &PoseTrackingEnv,
     ) -> Result<Self, String> {
         Ok(match kind {
             ControllerKind::Policy | ControllerKind::PolicyBaseHeld => {
                 let p = policy.ok_or("the policy controller needs a policy")?;
                 check_dims(p, env)?;
-                AnyController::Policy(PolicyController::new(p))
+                AnyController::Policy(PolicyController::new(p)?)
             }
             ControllerKind::ArmIk => AnyController::ArmIk(ArmIk::new(env.num_envs())),
             ControllerKind::SmoothArmIk => AnyController::WholeBodyIk(WholeBodyIk::new(
@@ -363,7 +381,7 @@ impl<'a> AnyController<'a> {
     }
 }
 
-impl Controller for AnyController<'_> {
+impl Controller for AnyController {
     fn act(&mut self, env: &PoseTrackingEnv, actions: &mut [f32]) {
         match self {
             AnyController::Policy(c) => c.act(env, actions),

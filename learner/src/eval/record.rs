@@ -143,14 +143,14 @@ fn bodies(robot: &Robot) -> Vec<BodyJson> {
 }
 
 /// Wraps a controller and records every env's bodies every `STRIDE` control steps.
-struct Recorder<'a, 'c> {
-    inner: &'a mut AnyController<'c>,
+struct Recorder<'a> {
+    inner: &'a mut AnyController,
     step: usize,
     tracks: Vec<EpisodeJson>,
     window_from: usize,
 }
 
-impl Controller for Recorder<'_, '_> {
+impl Controller for Recorder<'_> {
     fn act(&mut self, env: &PoseTrackingEnv, actions: &mut [f32]) {
         if self.step.is_multiple_of(STRIDE) {
             let t = self.step as f64 * env.control_dt();

@@ -169,15 +169,8 @@ fn find<'a>(
         .find(|r| r.controller == c && r.mass == mass && r.terrain == terrain && r.level == level)
 }
 
-/// The columns after the policy's own, in order.
-const BASELINE_COLUMNS: [ControllerKind; 6] = [
-    ControllerKind::PolicyBaseHeld,
-    ControllerKind::ArmIk,
-    ControllerKind::SmoothArmIk,
-    ControllerKind::ArmRate,
-    ControllerKind::WholeBodyIk,
-    ControllerKind::Zero,
-];
+/// The columns after the policy's own, in order: every other controller.
+const BASELINE_COLUMNS: &[ControllerKind] = ControllerKind::ALL.split_at(1).1;
 
 fn failed(s: &Summary) -> String {
     format!("{}/{}", s.failed, s.commands)
@@ -247,7 +240,7 @@ pub fn markdown(res: &Results) -> String {
             head.push("policy ori [°] mean / median / p90".into());
             head.push("policy failed".into());
         }
-        for c in BASELINE_COLUMNS {
+        for &c in BASELINE_COLUMNS {
             if has(c) {
                 head.push(format!("{} pos [cm] / ori [°] (failed)", c.title()));
             }
@@ -278,7 +271,7 @@ pub fn markdown(res: &Results) -> String {
                     None => cells.extend(["—".into(), "—".into(), "—".into()]),
                 }
             }
-            for c in BASELINE_COLUMNS {
+            for &c in BASELINE_COLUMNS {
                 if has(c) {
                     cells.push(match find(rows, c, m, "flat", None) {
                         Some(r) => format!(
@@ -308,7 +301,7 @@ pub fn markdown(res: &Results) -> String {
     let grid_terrains: Vec<&String> = p.terrains.iter().filter(|t| *t != "flat").collect();
     if !grid_terrains.is_empty() {
         let ctrls: Vec<ControllerKind> = std::iter::once(ControllerKind::Policy)
-            .chain(BASELINE_COLUMNS.into_iter().filter(|c| !c.holds_base()))
+            .chain(BASELINE_COLUMNS.iter().copied().filter(|c| !c.holds_base()))
             .filter(|&c| has(c))
             .collect();
         let _ = writeln!(

@@ -284,6 +284,9 @@ impl RandomizationConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CurriculumConfig {
+    /// On: the game-based curriculum moves each robot a level up or down after each episode.
+    /// Off: each robot stays on the level it started on (Isaac Lab's `curriculum = False` with
+    /// `max_init_level` = levels − 1: fixed random difficulties).
     pub enabled: bool,
     /// New robots start uniformly in 0..=max_init_level.
     pub max_init_level: usize,

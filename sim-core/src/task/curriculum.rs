@@ -14,14 +14,21 @@ pub enum Move {
 }
 
 /// Decides from the episode's mean errors over its commands' tracking windows. An episode
-/// that ended before any window (`None`) counts as tracking badly.
-pub fn decide(c: &CurriculumConfig, mean_errors: Option<(f64, f64)>) -> Move {
+/// that ended before any window (`None`) counts as tracking badly. With position-only commands
+/// (`orientation_commanded` false) the orientation, which nothing asks for, is not judged.
+pub fn decide(
+    c: &CurriculumConfig,
+    mean_errors: Option<(f64, f64)>,
+    orientation_commanded: bool,
+) -> Move {
     match mean_errors {
         None => Move::Down,
         Some((pos, ori_deg)) => {
-            if pos < c.promote_position && ori_deg < c.promote_orientation_deg {
+            let ori_small = !orientation_commanded || ori_deg < c.promote_orientation_deg;
+            let ori_large = !orientation_commanded || ori_deg > c.demote_orientation_deg;
+            if pos < c.promote_position && ori_small {
                 Move::Up
-            } else if pos > c.demote_position && ori_deg > c.demote_orientation_deg {
+            } else if pos > c.demote_position && ori_large {
                 Move::Down
             } else {
                 Move::Stay
@@ -47,19 +54,24 @@ mod tests {
     #[test]
     fn promotion_and_demotion_follow_the_thresholds() {
         let c = CurriculumConfig::default();
-        assert_eq!(decide(&c, Some((0.1, 10.0))), Move::Up);
+        assert_eq!(decide(&c, Some((0.1, 10.0)), true), Move::Up);
         assert_eq!(
-            decide(&c, Some((0.1, 30.0))),
+            decide(&c, Some((0.1, 30.0)), true),
             Move::Stay,
             "both errors must be small"
         );
-        assert_eq!(decide(&c, Some((0.9, 130.0))), Move::Down);
+        assert_eq!(decide(&c, Some((0.9, 130.0)), true), Move::Down);
         assert_eq!(
-            decide(&c, Some((0.9, 60.0))),
+            decide(&c, Some((0.9, 60.0)), true),
             Move::Stay,
             "both errors must be large"
         );
-        assert_eq!(decide(&c, None), Move::Down);
+        assert_eq!(decide(&c, None, true), Move::Down);
+        // Position-only commands: the orientation error does not count either way.
+        assert_eq!(decide(&c, Some((0.1, 170.0)), false), Move::Up);
+        assert_eq!(decide(&c, Some((0.9, 10.0)), false), Move::Down);
+        assert_eq!(decide(&c, Some((0.5, 170.0)), false), Move::Stay);
+        assert_eq!(decide(&c, None, false), Move::Down);
     }
 
     #[test]

@@ -199,7 +199,9 @@ impl PoseTrackingEnv {
                 .curriculum
                 .max_init_level
                 .min(terrain.num_levels() - 1);
-            let level = if config.curriculum.enabled {
+            // With the curriculum off the level drawn here is kept for the whole run; with
+            // nothing to draw from the env's random stream is left as it was.
+            let level = if config.curriculum.enabled || max_init > 0 {
                 rng.random_range(0..=max_init)
             } else {
                 0
@@ -771,7 +773,8 @@ fn finish_episode(
         added_mass: task.added_mass,
     });
     if ctx.config.curriculum.enabled {
-        let mv = curriculum::decide(&ctx.config.curriculum, mean);
+        let orientation_commanded = ctx.config.commands.mode == CommandMode::Pose;
+        let mv = curriculum::decide(&ctx.config.curriculum, mean, orientation_commanded);
         let level = curriculum::next_level(task.level, ctx.terrain.num_levels(), mv, rng);
         if level != task.level {
             task.level = level;
