@@ -313,13 +313,8 @@ pub fn run(args: Args) -> Result<()> {
         if loaded.policy.is_some() {
             controllers.push(ControllerKind::PolicyBaseHeld);
         }
-        controllers.extend([
-            ControllerKind::ArmIk,
-            ControllerKind::SmoothArmIk,
-            ControllerKind::ArmRate,
-            ControllerKind::WholeBodyIk,
-            ControllerKind::Zero,
-        ]);
+        // Every model-based controller, in the report's column order.
+        controllers.extend(ControllerKind::ALL.into_iter().filter(|c| !c.is_policy()));
     }
     if let Some(trained) = loaded.trained_max_rate {
         // Outputs read in the wrong action mode are nonsense: every command would fail.

@@ -15,6 +15,7 @@ use serde_json::Value;
 use sim_core::eval::Summary;
 
 use super::protocol::ControllerKind;
+use super::report::COMMANDS_CSV_HEADER;
 
 /// One evaluation to compare, `LABEL=DIR[:CONTROLLER]` on the command line: the policy of an
 /// earlier `--out` directory, or one of its baselines (`DIR:arm_ik`).
@@ -70,7 +71,7 @@ pub struct Cell {
     pub paired_ori_mean_deg: f64,
 }
 
-/// Per payload, per command id: the policy's (pos cm, ori deg), `None` when it failed.
+/// Per payload, per command id: the controller's (pos cm, ori deg), `None` when it failed.
 type Scores = BTreeMap<String, BTreeMap<usize, Option<(f64, f64)>>>;
 
 struct Loaded {
@@ -137,8 +138,8 @@ fn load(input: &Input) -> Result<Loaded, String> {
 fn read_scores(csv: &str, controller: &str) -> Result<Scores, String> {
     let mut lines = csv.lines();
     let head = lines.next().ok_or("empty file")?;
-    if !head.starts_with("controller,mass,terrain,level,command,pos_cm,ori_deg") {
-        return Err(format!("unexpected header {head:?}"));
+    if head != COMMANDS_CSV_HEADER {
+        return Err(format!("header {head:?}, expected {COMMANDS_CSV_HEADER:?}"));
     }
     let mut out = Scores::new();
     for (n, line) in lines.enumerate() {
@@ -186,20 +187,23 @@ pub fn compare(inputs: &[Input]) -> Result<Vec<Cell>, String> {
         if !runs.iter().all(|r| r.summaries.contains_key(mass)) {
             continue;
         }
-        // Commands every policy completed at this payload.
+        // The score of run `r` on command `id` at this payload, when it completed it (a
+        // commands.csv may lack a payload its results.json has: nothing is then shared).
+        let score = |r: &Loaded, id: &usize| {
+            r.scores
+                .get(mass)
+                .and_then(|s| s.get(id).copied())
+                .flatten()
+        };
+        // Commands every controller completed at this payload.
         let shared: Vec<usize> = first.scores.get(mass).map_or(Vec::new(), |s| {
             s.keys()
                 .copied()
-                .filter(|id| {
-                    runs.iter().all(|r| {
-                        matches!(r.scores.get(mass).and_then(|s| s.get(id)), Some(Some(_)))
-                    })
-                })
+                .filter(|id| runs.iter().all(|r| score(r, id).is_some()))
                 .collect()
         });
         for r in &runs {
-            let scores = &r.scores[mass];
-            let paired: Vec<(f64, f64)> = shared.iter().filter_map(|id| scores[id]).collect();
+            let paired: Vec<(f64, f64)> = shared.iter().filter_map(|id| score(r, id)).collect();
             let mean =
                 |g: fn(&(f64, f64)) -> f64| paired.iter().map(g).sum::<f64>() / paired.len() as f64;
             cells.push(Cell {
@@ -267,8 +271,7 @@ mod tests {
     fn eval_dir(name: &str, seed: u64, scores: &[Option<(f64, f64)>]) -> Input {
         let dir = std::env::temp_dir().join(format!("wbc-compare-{name}-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let mut csv =
-            String::from("controller,mass,terrain,level,command,pos_cm,ori_deg,added_mass_kg\n");
+        let mut csv = format!("{COMMANDS_CSV_HEADER}\n");
         for (i, s) in scores.iter().enumerate() {
             let (p, o) = s.map_or((String::new(), String::new()), |(p, o)| {
                 (p.to_string(), o.to_string())
@@ -348,6 +351,20 @@ mod tests {
         assert_eq!(cells[1].summary.failed, 2);
         assert_eq!(cells[0].paired_commands, 0);
         assert!(cells[0].paired_pos_mean_cm.is_nan());
+    }
+
+    #[test]
+    fn a_payload_missing_from_commands_csv_shares_nothing() {
+        let a = eval_dir("full", 0, &[Some((1.0, 1.0))]);
+        let b = eval_dir("rows-lost", 0, &[Some((2.0, 2.0))]);
+        std::fs::write(
+            b.dir.join("commands.csv"),
+            format!("{COMMANDS_CSV_HEADER}\n"),
+        )
+        .unwrap();
+        let cells = compare(&[a, b]).unwrap();
+        assert_eq!(cells[0].paired_commands, 0);
+        assert_eq!(cells[1].summary.pos_mean_cm, 2.0);
     }
 
     #[test]

@@ -107,11 +107,14 @@ pub fn results(protocol: ProtocolInfo, policy: PolicyInfo, runs: &[EvalRun]) -> 
     }
 }
 
+/// The columns of `commands.csv` (`compare` reads them back).
+pub const COMMANDS_CSV_HEADER: &str =
+    "controller,mass,terrain,level,command,pos_cm,ori_deg,added_mass_kg";
+
 /// One row per command: controller, mass, terrain, level, command index, errors (empty when
 /// the command failed), the added mass of its episode.
 pub fn commands_csv(runs: &[EvalRun]) -> String {
-    let mut s =
-        String::from("controller,mass,terrain,level,command,pos_cm,ori_deg,added_mass_kg\n");
+    let mut s = format!("{COMMANDS_CSV_HEADER}\n");
     for r in runs {
         for rec in &r.records {
             let (terrain, level) = match &r.setup {
