@@ -138,7 +138,11 @@ fn field(line: &str, key: &str) -> Option<f64> {
     rest.split([',', '}']).next()?.trim().parse().ok()
 }
 
-/// Runs the MuJoCo peer script with the project's venv (installing mujoco on first use).
+/// The MuJoCo release the reference figures were measured with.
+const MUJOCO_VERSION: &str = "4.0.1";
+
+/// Runs the MuJoCo peer script with the project's venv (installing mujoco `MUJOCO_VERSION` on
+/// first use; another installed version is used as it is and named in the output).
 fn mujoco_peer(root: &Path, quick: bool) -> Result<String, String> {
     let py = root.join("../.venv/bin/python");
     if !py.exists() {
@@ -150,7 +154,8 @@ fn mujoco_peer(root: &Path, quick: bool) -> Result<String, String> {
         .map_err(|e| e.to_string())?;
     if !has.success() {
         let ok = Command::new(&py)
-            .args(["-m", "pip", "install", "--quiet", "mujoco"])
+            .args(["-m", "pip", "install", "--quiet"])
+            .arg(format!("mujoco=={MUJOCO_VERSION}"))
             .status()
             .map_err(|e| e.to_string())?;
         if !ok.success() {

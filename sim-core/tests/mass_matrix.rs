@@ -1,7 +1,9 @@
 //! The patched rapier (`third_party/rapier3d`) assembles the multibody mass matrix only over
 //! each link's own chain of DoFs. Its result must equal the dense textbook assembly
 //! M = Σᵢ Jᵢᵀ·Mᵢ·Jᵢ + armature, here compared through diag(M⁻¹) (the one view of M that
-//! rapier makes public), in the default stance and in tilted, bent configurations.
+//! rapier makes public), in the default stance and in tilted, bent configurations. That view
+//! goes through the patch's tree factorisation of M (`MassFactorization`), which is also
+//! checked on its own against nalgebra's dense LU, fallbacks included.
 
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use sim_core::physics::{flat_tile, PhysicsConfig, RobotSim};
@@ -21,7 +23,8 @@ fn check(robot: &Robot, base: Isometry3<f64>, q: &[f64]) {
     // One step so rapier has computed the world-frame mass properties, then the pose to test.
     sim.step();
     sim.reset(&base, q, &qd);
-    let (rapier, dense) = sim.inverse_inertia_check();
+    let (rapier, dense, tree) = sim.inverse_inertia_check();
+    assert!(tree, "rapier fell back to the dense LU for this robot");
     assert_eq!(rapier.len(), 6 + q.len());
     for (k, (a, b)) in rapier.iter().zip(&dense).enumerate() {
         assert!(a.is_finite() && *a > 0.0, "dof {k}: {a}");
@@ -53,4 +56,97 @@ fn sparse_mass_matrix_equals_dense_assembly() {
         assert_eq!(bent.len(), n);
         check(&robot, tilted, &bent);
     }
+}
+
+use rapier3d::dynamics::{MassFactorization, NO_PARENT_DOF};
+use rapier3d::na::{DMatrix, LU};
+
+/// A random matrix with the tree's sparsity, diagonally dominant, not symmetric.
+fn tree_matrix(parents: &[usize], seed: u64) -> DMatrix<f32> {
+    let n = parents.len();
+    let mut state = seed;
+    let mut rand = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((state >> 33) as f32) / ((1u64 << 31) as f32) - 0.5
+    };
+    let mut a = DMatrix::zeros(n, n);
+    for k in 0..n {
+        a[(k, k)] = 4.0 + n as f32;
+        let mut i = parents[k];
+        while i != NO_PARENT_DOF {
+            a[(k, i)] = rand();
+            a[(i, k)] = rand();
+            i = parents[i];
+        }
+    }
+    a
+}
+
+/// ALMA's DoF tree: a 6-DoF free root, four 3-DoF legs and a 6-DoF arm, each on the root.
+fn alma_like_parents() -> Vec<usize> {
+    let mut p = vec![NO_PARENT_DOF, 0, 1, 2, 3, 4];
+    for branch in [3, 3, 3, 3, 6] {
+        for k in 0..branch {
+            let id = p.len();
+            p.push(if k == 0 { 5 } else { id - 1 });
+        }
+    }
+    p
+}
+
+#[test]
+fn tree_factorization_solves_like_dense_lu() {
+    let parents = alma_like_parents();
+    let n = parents.len();
+    let a = tree_matrix(&parents, 7);
+    let mut f = MassFactorization::default();
+    f.factorize(a.as_view(), Some(&parents));
+    assert!(f.is_tree());
+    let b = DMatrix::from_fn(n, 3, |r, c| (r as f32 * 0.37 + c as f32).sin());
+    let mut x = b.clone();
+    assert!(f.solve_mut(&mut x));
+    let mut x_dense = b.clone();
+    assert!(LU::new(a.clone()).solve_mut(&mut x_dense));
+    let err = (&x - &x_dense).amax();
+    assert!(err < 1e-5, "tree vs dense solve differ by {err}");
+    assert!((&a * &x - &b).amax() < 1e-4);
+    // Entries off the tree's pattern are not part of the matrix it factorises: a pattern that
+    // misses some (here, the arm cut off the root) must show up as a wrong solve.
+    let mut wrong = parents.clone();
+    wrong[n - 6] = NO_PARENT_DOF;
+    f.factorize(a.as_view(), Some(&wrong));
+    let mut y = b.clone();
+    f.solve_mut(&mut y);
+    assert!((&a * &y - &b).amax() > 1e-3);
+}
+
+#[test]
+fn tree_factorization_falls_back_to_dense_lu() {
+    let parents = alma_like_parents();
+    let n = parents.len();
+    let mut a = tree_matrix(&parents, 3);
+    // A leaf DoF with a zero diagonal: fine for pivoting LU, not for the tree order.
+    a[(n - 1, n - 1)] = 0.0;
+    let mut f = MassFactorization::default();
+    f.factorize(a.as_view(), Some(&parents));
+    assert!(!f.is_tree());
+    let b = DMatrix::from_fn(n, 1, |r, _| r as f32 + 1.0);
+    let mut x = b.clone();
+    assert!(f.solve_mut(&mut x));
+    let residual = (&a * &x - &b).amax();
+    assert!(
+        residual < 1e-5 * b.amax() * a.amax(),
+        "dense fallback residual {residual}"
+    );
+    // No tree (rows not numbered parents first) or a tree of the wrong size: dense; then
+    // back to the tree once it is given again.
+    let a = tree_matrix(&parents, 5);
+    f.factorize(a.as_view(), None);
+    assert!(!f.is_tree());
+    f.factorize(a.as_view(), Some(&parents[1..]));
+    assert!(!f.is_tree());
+    f.factorize(a.as_view(), Some(&parents));
+    assert!(f.is_tree());
 }

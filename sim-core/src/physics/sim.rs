@@ -575,9 +575,10 @@ impl RobotSim {
     /// The joint-space inverse inertia diag(M⁻¹) as rapier assembles it, next to the same from
     /// a dense M = Σᵢ Jᵢᵀ·Mᵢ·Jᵢ + armature computed here from the links' Jacobians and mass
     /// properties: checks the branch-sparse mass-matrix assembly of the patched rapier
-    /// (`third_party/rapier3d`, see its PATCHES.md) against the textbook formula.
+    /// (`third_party/rapier3d`, see its PATCHES.md) against the textbook formula. The third
+    /// value says whether rapier solved with its tree factorisation (not the dense fallback).
     #[doc(hidden)]
-    pub fn inverse_inertia_check(&mut self) -> (Vec<f64>, Vec<f64>) {
+    pub fn inverse_inertia_check(&mut self) -> (Vec<f64>, Vec<f64>, bool) {
         use rapier3d::na::{DMatrix, Matrix6};
         let world = &mut self.world;
         let mb = world
@@ -585,6 +586,7 @@ impl RobotSim {
             .get_multibody_mut(self.multibody)
             .expect("multibody exists");
         let from_rapier = mb.dof_inverse_inertia(&world.bodies);
+        let tree = mb.inv_augmented_mass().is_tree();
         let n = mb.ndofs();
         let mut m = DMatrix::<f32>::zeros(n, n);
         for (i, link) in mb.links().enumerate() {
@@ -615,6 +617,6 @@ impl RobotSim {
             .try_inverse()
             .expect("the mass matrix is positive definite");
         let dense = (0..n).map(|k| inv[(k, k)] as f64).collect();
-        (from_rapier.iter().map(|&x| x as f64).collect(), dense)
+        (from_rapier.iter().map(|&x| x as f64).collect(), dense, tree)
     }
 }
