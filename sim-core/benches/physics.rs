@@ -1,6 +1,8 @@
 //! Physics throughput: full ALMA robot (18 joints), each terrain kind, standing and with the arm
 //! moving, on 1 and 2 threads; and MuJoCo's ANYmal C (12 joints) measured in the same run as
-//! the peer. Prints one JSON object per line.
+//! the peer; and flat ground once more with explicit velocity-product forces
+//! (`CoriolisMode::Explicit`, not the default: see its docs), the ratio to the default. Prints one JSON object
+//! per line.
 //!
 //! `cargo bench -p sim-core --bench physics` (add `-- --quick` for a shorter run).
 
@@ -10,7 +12,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use sim_core::env::{BankConfig, EnvBatch, InitialStateBank};
-use sim_core::physics::{PhysicsConfig, StepReport};
+use sim_core::physics::{CoriolisMode, PhysicsConfig, StepReport};
 use sim_core::robot::Robot;
 use sim_core::terrain::{Terrain, TerrainConfig, TerrainKind};
 
@@ -86,6 +88,36 @@ fn main() {
                 );
             }
         }
+    }
+
+    // The same flat, still, one-thread case with explicit velocity-product forces, so what that
+    // mode would buy is measured in the same run.
+    if let Some(default_us) = rapier_flat_1t {
+        let explicit = PhysicsConfig {
+            coriolis: CoriolisMode::Explicit,
+            ..physics.clone()
+        };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let envs = 2;
+        let us = pool.install(|| {
+            let mut batch = EnvBatch::new(
+                robot.clone(),
+                terrain.clone(),
+                bank.clone(),
+                &vec![tiles[0]; envs],
+                &explicit,
+                1,
+            );
+            run(&robot, &mut batch, control_steps, false)
+        });
+        let explicit_us = us / (control_steps * explicit.decimation * envs) as f64;
+        println!(
+            "{{\"bench\":\"coriolis\",\"terrain\":\"flat\",\"semi_implicit_us\":{default_us:.1},\"explicit_us\":{explicit_us:.1},\"semi_implicit_over_explicit\":{:.2}}}",
+            default_us / explicit_us
+        );
     }
 
     match mujoco_peer(root, quick) {

@@ -1,8 +1,9 @@
 //! Steps one standing robot on flat ground for a while: a target for `perf record`.
-//! `cargo run --release -p sim-core --example profile_step -- [control steps]`
+//! `cargo run --release -p sim-core --example profile_step -- [control steps] [semi_implicit|explicit]`
+//! (the second argument picks `PhysicsConfig::coriolis`, for A/B runs of one binary).
 
 use nalgebra::Isometry3;
-use sim_core::physics::{flat_tile, PhysicsConfig, RobotSim};
+use sim_core::physics::{flat_tile, CoriolisMode, PhysicsConfig, RobotSim};
 use sim_core::robot::Robot;
 
 fn main() {
@@ -11,7 +12,18 @@ fn main() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(2000);
     let robot = Robot::load(std::path::Path::new("assets/robots/alma/robot.toml")).unwrap();
-    let config = PhysicsConfig::default();
+    let coriolis = match std::env::args().nth(2).as_deref() {
+        None | Some("semi_implicit") => CoriolisMode::SemiImplicit,
+        Some("explicit") => CoriolisMode::Explicit,
+        Some(other) => {
+            eprintln!("unknown Coriolis mode {other:?}: expected explicit or semi_implicit");
+            std::process::exit(2);
+        }
+    };
+    let config = PhysicsConfig {
+        coriolis,
+        ..PhysicsConfig::default()
+    };
     let mut sim = RobotSim::new(
         &robot,
         &flat_tile(8.0),

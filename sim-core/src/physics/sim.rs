@@ -30,6 +30,26 @@ pub struct PhysicsConfig {
     pub max_base_speed: f64,
     /// Contact force above which a collider counts as touching the ground [N].
     pub contact_force_threshold: f64,
+    /// How the multibody's velocity-product forces are integrated.
+    pub coriolis: CoriolisMode,
+}
+
+/// How the robot's velocity-product forces (Coriolis, centrifugal, gyroscopic) enter a step
+/// (our rapier patch 3, `Multibody::set_explicit_coriolis`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CoriolisMode {
+    /// Upstream rapier: linearised into a second, unsymmetric `M + dt·∂c/∂v` factorised every
+    /// step, with an energy check that falls back to the explicit solve.
+    #[default]
+    SemiImplicit,
+    /// Computed from the step's velocities and applied as forces, as MuJoCo's Euler
+    /// integrator does: one symmetric mass matrix per step, assembled and factorised once,
+    /// 1.6x fewer instructions per flat step (docs/RESULTS.md, session 11). Not the default
+    /// because it is not stable for ALMA at 5 ms: with the arm chasing an IK solution under
+    /// PD control its joints reached 38 rad/s and never settled (the semi-implicit step: 2-7
+    /// rad/s, settled to 1 cm). Smooth motion matches the semi-implicit step (tested).
+    Explicit,
 }
 
 impl Default for PhysicsConfig {
@@ -43,6 +63,7 @@ impl Default for PhysicsConfig {
             robot_friction: 1.0,
             max_base_speed: 50.0,
             contact_force_threshold: 1.0,
+            coriolis: CoriolisMode::default(),
         }
     }
 }
@@ -261,6 +282,7 @@ impl RobotSim {
                 slot.dof = mb.link(slot.link).expect("link exists").assembly_id();
                 mb.armature_mut()[slot.dof] = aj.motor.armature as f32;
             }
+            mb.set_explicit_coriolis(config.coriolis == CoriolisMode::Explicit);
         }
 
         let ee = robot.config.ee_link.as_ref().map(|l| {
