@@ -55,7 +55,8 @@ def main():
     for ground, name, hfield in [("plane", "scene_nomesh.xml", False), ("hfield", "scene_hfield_nomesh.xml", True)]:
         us = measure(os.path.join(model_dir, name), hfield, steps)
         print(json.dumps({"bench": "mujoco_anymal_c", "ground": ground, "dt": 0.005, "threads": 1,
-                          "mujoco": mujoco.__version__, "us_per_step": round(us, 2)}))
+                          "mujoco": mujoco.__version__, "us_per_step": round(us, 2)},
+                         separators=(",", ":")))  # compact, as the Rust side prints and parses
 
 
 if __name__ == "__main__":
