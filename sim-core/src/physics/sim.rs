@@ -30,7 +30,9 @@ pub struct PhysicsConfig {
     pub max_base_speed: f64,
     /// Contact force above which a collider counts as touching the ground [N].
     pub contact_force_threshold: f64,
-    /// How the multibody's velocity-product forces are integrated.
+    /// How the multibody's velocity-product forces are integrated. Not written when it is
+    /// the default, so configs (and their hashes) from before the option stay the same.
+    #[serde(skip_serializing_if = "CoriolisMode::is_default")]
     pub coriolis: CoriolisMode,
 }
 
@@ -50,6 +52,12 @@ pub enum CoriolisMode {
     /// PD control its joints reached 38 rad/s and never settled (the semi-implicit step: 2-7
     /// rad/s, settled to 1 cm). Smooth motion matches the semi-implicit step (tested).
     Explicit,
+}
+
+impl CoriolisMode {
+    fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
 }
 
 impl Default for PhysicsConfig {
