@@ -227,8 +227,8 @@ mod tests {
         assert!(e.contains("u.toml") && e.contains("sead"), "{e}");
     }
 
-    /// Every shipped config loads, and each ablation differs from the training config in what
-    /// it says it ablates and in nothing else.
+    /// Every shipped config loads, and each ablation (and fine-tune) differs from the training
+    /// config in what it says it changes and in nothing else.
     #[test]
     fn shipped_configs_load_and_ablations_change_one_thing() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs");
@@ -256,6 +256,19 @@ mod tests {
             std::fs::read_dir(root.join("ablations")).unwrap().count(),
             3,
             "a new ablation config needs its line here"
+        );
+        // The fine-tunes follow the same rule.
+        let mut expect = train.clone();
+        expect.sim.task.rewards.tracking.sigma = 0.1;
+        expect.sim.task.rewards.tracking.weight = 20.0;
+        assert_eq!(
+            RunConfig::from_file(&root.join("finetune/sharp_tracking.toml")).unwrap(),
+            expect
+        );
+        assert_eq!(
+            std::fs::read_dir(root.join("finetune")).unwrap().count(),
+            1,
+            "a new fine-tune config needs its line here"
         );
     }
 }
