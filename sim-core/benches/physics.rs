@@ -1,8 +1,10 @@
 //! Physics throughput: full ALMA robot (18 joints), each terrain kind, standing and with the arm
 //! moving, on 1 and 2 threads; and MuJoCo's ANYmal C (12 joints) measured in the same run as
 //! the peer; and flat ground once more with explicit velocity-product forces
-//! (`CoriolisMode::Explicit`, not the default: see its docs), the ratio to the default. Prints one JSON object
-//! per line.
+//! (`CoriolisMode::Explicit`, not the default: see its docs), the ratio to the default; and the
+//! heap allocations per physics step of one robot swinging its arm (a counting global
+//! allocator: the step should allocate nothing in steady state). Prints one JSON object per
+//! line.
 //!
 //! `cargo bench -p sim-core --bench physics` (add `-- --quick` for a shorter run).
 
@@ -12,7 +14,32 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use sim_core::env::{BankConfig, EnvBatch, InitialStateBank};
-use sim_core::physics::{CoriolisMode, PhysicsConfig, StepReport};
+use sim_core::physics::{flat_tile, CoriolisMode, PhysicsConfig, RobotSim, StepReport};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// Counts heap allocations (and reallocations) of the whole benchmark binary.
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: forwards every call to the system allocator unchanged; only counts.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static COUNTING: Counting = Counting;
 use sim_core::robot::Robot;
 use sim_core::terrain::{Terrain, TerrainConfig, TerrainKind};
 
@@ -120,6 +147,11 @@ fn main() {
         );
     }
 
+    println!(
+        "{{\"bench\":\"allocations\",\"terrain\":\"flat\",\"arm\":\"moving\",\"per_physics_step\":{:.2}}}",
+        allocations_per_step(&robot, &physics)
+    );
+
     match mujoco_peer(root, quick) {
         Ok(lines) => {
             for line in lines.lines() {
@@ -138,6 +170,32 @@ fn main() {
         }
         Err(e) => println!("{{\"bench\":\"mujoco_anymal_c\",\"skipped\":{:?}}}", e),
     }
+}
+
+/// Heap allocations per physics step of one robot on flat ground swinging its arm (the moving
+/// robot's paths: rapier's energy guard runs once joints move), after a warm-up.
+fn allocations_per_step(robot: &Robot, physics: &PhysicsConfig) -> f64 {
+    let start = nalgebra::Isometry3::translation(0.0, 0.0, robot.config.init_height);
+    let mut sim = RobotSim::new(robot, &flat_tile(8.0), physics.clone(), start);
+    let q0 = robot.default_positions();
+    let arm = robot.group("arm");
+    let mut q = q0.clone();
+    let mut swing = |sim: &mut RobotSim, s: usize| {
+        for j in arm.clone() {
+            q[j] = q0[j] + 0.5 * (s as f64 * 0.02 * std::f64::consts::TAU + j as f64).sin();
+        }
+        sim.set_targets(&q);
+        sim.step();
+    };
+    for s in 0..50 {
+        swing(&mut sim, s);
+    }
+    let steps = 100;
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    for s in 50..50 + steps {
+        swing(&mut sim, s);
+    }
+    (ALLOCATIONS.load(Ordering::Relaxed) - before) as f64 / (steps * physics.decimation) as f64
 }
 
 /// Steps the batch; returns wall time in µs.
