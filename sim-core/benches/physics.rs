@@ -2,8 +2,8 @@
 //! moving, on 1 and 2 threads; and MuJoCo's ANYmal C (12 joints) measured in the same run as
 //! the peer; and flat ground once more with explicit velocity-product forces
 //! (`CoriolisMode::Explicit`, not the default: see its docs), the ratio to the default; and the
-//! heap allocations per physics step of one robot swinging its arm (a counting global
-//! allocator: the step should allocate nothing in steady state). Prints one JSON object per
+//! heap allocations per physics step with the arm moving (a counting global allocator around
+//! every case's timed loop: the step should allocate nothing in steady state). Prints one JSON object per
 //! line.
 //!
 //! `cargo bench -p sim-core --bench physics` (add `-- --quick` for a shorter run).
@@ -14,7 +14,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use sim_core::env::{BankConfig, EnvBatch, InitialStateBank};
-use sim_core::physics::{flat_tile, CoriolisMode, PhysicsConfig, RobotSim, StepReport};
+use sim_core::physics::{CoriolisMode, PhysicsConfig, StepReport};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -75,30 +75,26 @@ fn main() {
         },
     ));
 
+    let bench = Bench {
+        robot: &robot,
+        terrain: &terrain,
+        bank: &bank,
+        control_steps,
+    };
     let mut rapier_flat_1t = None;
     let mut rapier_rough_1t = None;
+    let mut flat_moving_allocations = None;
     for &tile in &tiles {
         let kind = terrain.tiles()[tile].kind;
         for arm_moving in [false, true] {
             for threads in [1usize, 2] {
                 let envs = 2 * threads;
-                let pool = rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build()
-                    .unwrap();
-                let us = pool.install(|| {
-                    let mut batch = EnvBatch::new(
-                        robot.clone(),
-                        terrain.clone(),
-                        bank.clone(),
-                        &vec![tile; envs],
-                        &physics,
-                        1,
-                    );
-                    run(&robot, &mut batch, control_steps, arm_moving)
-                });
+                let m = bench.measure(&physics, tile, threads, arm_moving);
                 let physics_steps = (control_steps * physics.decimation * envs) as f64;
-                let steps_per_s = physics_steps / (us * 1e-6);
+                let steps_per_s = physics_steps / (m.us * 1e-6);
+                if threads == 1 && arm_moving && kind == TerrainKind::Flat {
+                    flat_moving_allocations = Some(m.allocations as f64 / physics_steps);
+                }
                 let per_core = steps_per_s / threads as f64;
                 if threads == 1 && !arm_moving {
                     match kind {
@@ -124,33 +120,21 @@ fn main() {
             coriolis: CoriolisMode::Explicit,
             ..physics.clone()
         };
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(1)
-            .build()
-            .unwrap();
-        let envs = 2;
-        let us = pool.install(|| {
-            let mut batch = EnvBatch::new(
-                robot.clone(),
-                terrain.clone(),
-                bank.clone(),
-                &vec![tiles[0]; envs],
-                &explicit,
-                1,
-            );
-            run(&robot, &mut batch, control_steps, false)
-        });
-        let explicit_us = us / (control_steps * explicit.decimation * envs) as f64;
+        let us = bench.measure(&explicit, tiles[0], 1, false).us;
+        let explicit_us = us / (control_steps * explicit.decimation * 2) as f64;
         println!(
             "{{\"bench\":\"coriolis\",\"terrain\":\"flat\",\"semi_implicit_us\":{default_us:.1},\"explicit_us\":{explicit_us:.1},\"semi_implicit_over_explicit\":{:.2}}}",
             default_us / explicit_us
         );
     }
 
-    println!(
-        "{{\"bench\":\"allocations\",\"terrain\":\"flat\",\"arm\":\"moving\",\"per_physics_step\":{:.2}}}",
-        allocations_per_step(&robot, &physics)
-    );
+    // Heap allocations in the flat, arm-moving, one-thread case's timed loop (the moving
+    // robot's paths: rapier's energy guard runs once joints move).
+    if let Some(per_step) = flat_moving_allocations {
+        println!(
+            "{{\"bench\":\"allocations\",\"terrain\":\"flat\",\"arm\":\"moving\",\"threads\":1,\"per_physics_step\":{per_step:.2}}}"
+        );
+    }
 
     match mujoco_peer(root, quick) {
         Ok(lines) => {
@@ -172,34 +156,49 @@ fn main() {
     }
 }
 
-/// Heap allocations per physics step of one robot on flat ground swinging its arm (the moving
-/// robot's paths: rapier's energy guard runs once joints move), after a warm-up.
-fn allocations_per_step(robot: &Robot, physics: &PhysicsConfig) -> f64 {
-    let start = nalgebra::Isometry3::translation(0.0, 0.0, robot.config.init_height);
-    let mut sim = RobotSim::new(robot, &flat_tile(8.0), physics.clone(), start);
-    let q0 = robot.default_positions();
-    let arm = robot.group("arm");
-    let mut q = q0.clone();
-    let mut swing = |sim: &mut RobotSim, s: usize| {
-        for j in arm.clone() {
-            q[j] = q0[j] + 0.5 * (s as f64 * 0.02 * std::f64::consts::TAU + j as f64).sin();
-        }
-        sim.set_targets(&q);
-        sim.step();
-    };
-    for s in 0..50 {
-        swing(&mut sim, s);
-    }
-    let steps = 100;
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
-    for s in 50..50 + steps {
-        swing(&mut sim, s);
-    }
-    (ALLOCATIONS.load(Ordering::Relaxed) - before) as f64 / (steps * physics.decimation) as f64
+/// What the cases share: the robot, the terrain with one tile per kind, the initial states.
+struct Bench<'a> {
+    robot: &'a Arc<Robot>,
+    terrain: &'a Arc<Terrain>,
+    bank: &'a Arc<InitialStateBank>,
+    control_steps: usize,
 }
 
-/// Steps the batch; returns wall time in µs.
-fn run(robot: &Robot, batch: &mut EnvBatch, steps: usize, arm_moving: bool) -> f64 {
+/// One case's timed loop: wall time and heap allocations.
+struct Measured {
+    us: f64,
+    allocations: usize,
+}
+
+impl Bench<'_> {
+    /// `2 · threads` envs on `tile` stepped in a pool of `threads`.
+    fn measure(
+        &self,
+        physics: &PhysicsConfig,
+        tile: usize,
+        threads: usize,
+        arm_moving: bool,
+    ) -> Measured {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut batch = EnvBatch::new(
+                self.robot.clone(),
+                self.terrain.clone(),
+                self.bank.clone(),
+                &vec![tile; 2 * threads],
+                physics,
+                1,
+            );
+            run(self.robot, &mut batch, self.control_steps, arm_moving)
+        })
+    }
+}
+
+/// Steps the batch; returns the timed loop's wall time and allocations.
+fn run(robot: &Robot, batch: &mut EnvBatch, steps: usize, arm_moving: bool) -> Measured {
     let nj = robot.num_joints();
     let q0 = robot.default_positions();
     let arm = robot.group("arm");
@@ -208,6 +207,7 @@ fn run(robot: &Robot, batch: &mut EnvBatch, steps: usize, arm_moving: bool) -> f
     for _ in 0..20 {
         batch.step(&targets, &mut reports);
     }
+    let allocations = ALLOCATIONS.load(Ordering::Relaxed);
     let t = Instant::now();
     for s in 0..steps {
         if arm_moving {
@@ -220,7 +220,10 @@ fn run(robot: &Robot, batch: &mut EnvBatch, steps: usize, arm_moving: bool) -> f
         }
         batch.step(&targets, &mut reports);
     }
-    t.elapsed().as_secs_f64() * 1e6
+    Measured {
+        us: t.elapsed().as_secs_f64() * 1e6,
+        allocations: ALLOCATIONS.load(Ordering::Relaxed) - allocations,
+    }
 }
 
 fn field(line: &str, key: &str) -> Option<f64> {
