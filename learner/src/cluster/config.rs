@@ -265,9 +265,15 @@ mod tests {
             RunConfig::from_file(&root.join("finetune/sharp_tracking.toml")).unwrap(),
             expect
         );
+        let mut expect = train.clone();
+        expect.train.model.noise_std_override = Some(0.1);
+        assert_eq!(
+            RunConfig::from_file(&root.join("finetune/low_noise.toml")).unwrap(),
+            expect
+        );
         assert_eq!(
             std::fs::read_dir(root.join("finetune")).unwrap().count(),
-            1,
+            2,
             "a new fine-tune config needs its line here"
         );
     }
