@@ -67,10 +67,7 @@ fn main() -> anyhow::Result<()> {
     let sim = eval_sim_config(&config.sim, &Setup::Flat, MassSpec::Uniform(lo, hi));
     let assets = sim.assets().map_err(anyhow::Error::msg)?;
     let envs = 32;
-    let commands = {
-        let env = sim.make_env(&assets, 1, 0).map_err(anyhow::Error::msg)?;
-        eval::command_set(&env.shared.workspace, &sim.task.commands, n_cmd, 0)
-    };
+    let commands = eval::command_set(&assets.workspace, &sim.task.commands, n_cmd, 0);
     if let Ok(k) = std::env::var("TRACE") {
         return trace(&sim, &assets, &commands[k.parse::<usize>()?]);
     }

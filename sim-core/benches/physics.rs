@@ -15,31 +15,9 @@ use std::time::Instant;
 
 use sim_core::env::{BankConfig, EnvBatch, InitialStateBank};
 use sim_core::physics::{CoriolisMode, PhysicsConfig, StepReport};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// Counts heap allocations (and reallocations) of the whole benchmark binary.
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-// SAFETY: forwards every call to the system allocator unchanged; only counts.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static COUNTING: Counting = Counting;
+#[path = "../tests/support/counting_alloc.rs"]
+mod counting_alloc;
 use sim_core::robot::Robot;
 use sim_core::terrain::{Terrain, TerrainConfig, TerrainKind};
 
@@ -207,7 +185,7 @@ fn run(robot: &Robot, batch: &mut EnvBatch, steps: usize, arm_moving: bool) -> M
     for _ in 0..20 {
         batch.step(&targets, &mut reports);
     }
-    let allocations = ALLOCATIONS.load(Ordering::Relaxed);
+    let allocations = counting_alloc::allocations();
     let t = Instant::now();
     for s in 0..steps {
         if arm_moving {
@@ -222,7 +200,7 @@ fn run(robot: &Robot, batch: &mut EnvBatch, steps: usize, arm_moving: bool) -> M
     }
     Measured {
         us: t.elapsed().as_secs_f64() * 1e6,
-        allocations: ALLOCATIONS.load(Ordering::Relaxed) - allocations,
+        allocations: counting_alloc::allocations() - allocations,
     }
 }
 

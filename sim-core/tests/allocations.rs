@@ -4,39 +4,14 @@
 //! binary, so no other test's allocations are counted. `cargo test --release -p sim-core --test
 //! allocations` checks the release build, where nothing at all may allocate.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-
 use nalgebra::Isometry3;
 use sim_core::physics::{flat_tile, PhysicsConfig, RobotSim};
 use sim_core::setup::load_robot;
 
-struct Counting;
-
-static COUNTING_ON: AtomicBool = AtomicBool::new(false);
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-// SAFETY: forwards every call to the system allocator unchanged; only counts.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING_ON.load(Ordering::Relaxed) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING_ON.load(Ordering::Relaxed) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
+mod support {
+    pub mod counting_alloc;
 }
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+use support::counting_alloc;
 
 #[test]
 fn a_steady_physics_step_allocates_nothing() {
@@ -65,12 +40,11 @@ fn a_steady_physics_step_allocates_nothing() {
         swing(&mut sim, s);
     }
     let steps = 100;
-    COUNTING_ON.store(true, Ordering::SeqCst);
+    let before = counting_alloc::allocations();
     for s in 100..100 + steps {
         swing(&mut sim, s);
     }
-    COUNTING_ON.store(false, Ordering::SeqCst);
-    let n = ALLOCATIONS.load(Ordering::SeqCst);
+    let n = counting_alloc::allocations() - before;
     let physics_steps = steps * physics_per_control;
     // With debug assertions (the test profile) rapier's own shadow validators of its contact
     // graph run every step, and three of their copies allocate (`maintain_solver_contact_graph`:
