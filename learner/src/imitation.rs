@@ -11,6 +11,14 @@
 //! set, and fits the policy's mean to the whole set by mean squared error. The log-std, the
 //! critic and the normalisers are left alone: PPO sets the std (`model.noise_std_override`) and
 //! warms the critic up (`ppo.actor_warmup_updates`).
+//!
+//! Near the command the expert's labels are small corrections (≈ 0.05 in action units, where
+//! the far law's are ±1), so a plain MSE lets the policy ignore them and stall short of the
+//! command (docs/RESULTS.md, session 12). `near_weight` > 1 weights each row by
+//! `clamp(near_distance / d, 1, near_weight)`, `d` its mean keypoint distance as the
+//! observation holds it, so a state 1 cm off counts as much as it should.
+//! `expert_share` < 1 starts the β schedule lower, for a policy already trained (`wbc pretrain
+//! --init`) whose own states are the ones to label.
 
 use std::time::Instant;
 
@@ -18,7 +26,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 use sim_core::eval::Relabel;
-use sim_core::task::{EpisodeEnd, PoseTrackingEnv};
+use sim_core::task::{EpisodeEnd, ObsGroup, PoseTrackingEnv};
 use tch::{Device, Kind, Tensor};
 
 use crate::error::{Error, Result};
@@ -42,6 +50,12 @@ pub struct ImitationConfig {
     /// Extra samples per visited state, each the expert's label for another command (experts
     /// that can relabel: [`Relabel`]); 0 for none.
     pub relabels: usize,
+    /// β of round 0 (halved every round): the share of envs the expert drives.
+    pub expert_share: f64,
+    /// Largest per-row loss weight (1: plain MSE); see the module docs.
+    pub near_weight: f64,
+    /// Mean keypoint distance [m] below which rows weigh more than 1.
+    pub near_distance: f64,
     pub seed: u64,
 }
 
@@ -56,6 +70,9 @@ impl Default for ImitationConfig {
             max_samples: 1_000_000,
             noise_std: 0.3,
             relabels: 0,
+            expert_share: 1.0,
+            near_weight: 1.0,
+            near_distance: 0.15,
             seed: 0,
         }
     }
@@ -79,6 +96,15 @@ impl ImitationConfig {
         if self.relabels > 64 {
             return bad("relabels must be <= 64 per visited state");
         }
+        if !(self.expert_share >= 0.0 && self.expert_share <= 1.0) {
+            return bad("expert_share must be in [0, 1]");
+        }
+        if !(self.near_weight >= 1.0 && self.near_weight.is_finite()) {
+            return bad("near_weight must be finite and >= 1");
+        }
+        if !(self.near_distance > 0.0 && self.near_distance.is_finite()) {
+            return bad("near_distance must be finite and > 0");
+        }
         Ok(())
     }
 }
@@ -99,6 +125,11 @@ pub struct RoundStats {
     pub mse_new_states: f64,
     /// MSE over the whole data set after the round's epochs.
     pub mse_after: f64,
+    /// MSE on this round's new states nearer the command than `near_distance`, before
+    /// training (NaN if none): the imitation that decides the last centimetres.
+    pub mse_near_new_states: f64,
+    /// Share of this round's new states nearer than `near_distance`.
+    pub near_fraction: f64,
     pub commands: usize,
     pub pos_error_cm: f64,
     pub ori_error_deg: f64,
@@ -107,10 +138,38 @@ pub struct RoundStats {
     pub seconds: f64,
 }
 
-/// A fixed-capacity ring of (observation, expert action) rows.
+/// The loss weight of an observation row: `clamp(near_distance / d, 1, near_weight)`, `d` the
+/// mean norm of the three keypoint errors at `kp_at..kp_at + 9`.
+#[derive(Clone, Copy, Debug)]
+struct NearWeight {
+    kp_at: usize,
+    near_distance: f64,
+    near_weight: f64,
+}
+
+impl NearWeight {
+    fn distance(&self, obs: &[f32]) -> f64 {
+        let e = &obs[self.kp_at..self.kp_at + 9];
+        (0..3)
+            .map(|k| {
+                let v = &e[3 * k..3 * k + 3];
+                ((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) as f64).sqrt()
+            })
+            .sum::<f64>()
+            / 3.0
+    }
+
+    fn of(&self, obs: &[f32]) -> f32 {
+        let d = self.distance(obs).max(1e-9);
+        (self.near_distance / d).clamp(1.0, self.near_weight) as f32
+    }
+}
+
+/// A fixed-capacity ring of (observation, expert action, loss weight) rows.
 struct Dataset {
     obs: Vec<f32>,
     act: Vec<f32>,
+    weight: Vec<f32>,
     obs_dim: usize,
     act_dim: usize,
     capacity: usize,
@@ -123,6 +182,7 @@ impl Dataset {
         Self {
             obs: Vec::new(),
             act: Vec::new(),
+            weight: Vec::new(),
             obs_dim,
             act_dim,
             capacity,
@@ -132,22 +192,25 @@ impl Dataset {
     }
 
     /// Adds a row; returns its ring position.
-    fn push(&mut self, obs: &[f32], act: &[f32]) -> i64 {
+    fn push(&mut self, obs: &[f32], act: &[f32], weight: f32) -> i64 {
         let (od, ad) = (self.obs_dim, self.act_dim);
         let at = self.next as i64;
         if self.len < self.capacity {
             self.obs.extend_from_slice(obs);
             self.act.extend_from_slice(act);
+            self.weight.push(weight);
             self.len += 1;
         } else {
             self.obs[self.next * od..(self.next + 1) * od].copy_from_slice(obs);
             self.act[self.next * ad..(self.next + 1) * ad].copy_from_slice(act);
+            self.weight[self.next] = weight;
         }
         self.next = (self.next + 1) % self.capacity;
         at
     }
 
-    fn tensors(&self, device: Device) -> (Tensor, Tensor) {
+    /// Observations `[n, obs_dim]`, actions `[n, act_dim]`, weights `[n]`.
+    fn tensors(&self, device: Device) -> (Tensor, Tensor, Tensor) {
         let n = self.len as i64;
         (
             Tensor::from_slice(&self.obs)
@@ -156,6 +219,7 @@ impl Dataset {
             Tensor::from_slice(&self.act)
                 .view([n, self.act_dim as i64])
                 .to_device(device),
+            Tensor::from_slice(&self.weight).to_device(device),
         )
     }
 }
@@ -167,6 +231,14 @@ fn mse(policy: &Policy, obs: &Tensor, act: &Tensor) -> f64 {
             .mean(Kind::Float)
             .double_value(&[])
     })
+}
+
+/// Σ wᵢ·mean_j (μ(oᵢ) − aᵢ)ⱼ² / Σ wᵢ: the plain MSE when every weight is 1.
+fn weighted_mse(policy: &Policy, obs: &Tensor, act: &Tensor, weight: &Tensor) -> Tensor {
+    let per_row = (policy.action_mean(obs) - act)
+        .square()
+        .mean_dim(-1, false, Kind::Float);
+    (per_row * weight).sum(Kind::Float) / weight.sum(Kind::Float)
 }
 
 /// Runs DAgger on `env` with `expert` as the teacher, training `policy`'s mean in place.
@@ -202,6 +274,15 @@ pub fn imitate(
     let params = policy.mlp.named("actor");
     let mut adam = Adam::new(params, 0.9, 0.999, 1e-8);
     let mut data = Dataset::new(od, ad, config.max_samples);
+    let kp_at = env
+        .policy_layout()
+        .offset(ObsGroup::KeypointError)
+        .ok_or_else(|| Error::Data("the policy observation has no keypoint error".into()))?;
+    let near = NearWeight {
+        kp_at,
+        near_distance: config.near_distance,
+        near_weight: config.near_weight,
+    };
     let mut labels = vec![0f32; n * ad];
     let mut executed = vec![0f32; n * ad];
     let mut own = vec![0f32; n * ad];
@@ -214,12 +295,14 @@ pub fn imitate(
     env.reset_all();
     for round in 0..config.rounds {
         let t0 = Instant::now();
-        let beta = 0.5f64.powi(round as i32);
+        let beta = config.expert_share * 0.5f64.powi(round as i32);
         let expert_drives: Vec<bool> = (0..n).map(|_| rng.random::<f64>() < beta).collect();
         let (mut pos, mut ori, mut commands) = (0.0, 0.0, 0usize);
         let (mut episodes, mut failed) = (0usize, 0usize);
         // Ring positions of the visited states (not the relabelled copies) of this round.
         let mut visited = Vec::with_capacity(config.steps_per_round * n);
+        // Those of them nearer the command than `near_distance`.
+        let mut visited_near = Vec::new();
         for _ in 0..config.steps_per_round {
             let obs = env.observations();
             expert.act(env, &mut labels);
@@ -249,14 +332,18 @@ pub fn imitate(
                     *e = a + z;
                 }
                 let row = &obs[i * od..(i + 1) * od];
-                visited.push(data.push(row, &labels[rows]));
+                let at = data.push(row, &labels[rows], near.of(row));
+                visited.push(at);
+                if near.distance(row) < config.near_distance {
+                    visited_near.push(at);
+                }
                 for _ in 0..config.relabels {
                     other_obs.copy_from_slice(row);
                     if expert
                         .relabel(env, i, &mut rng, &mut other_obs, &mut other_label)
                         .is_some()
                     {
-                        data.push(&other_obs, &other_label);
+                        data.push(&other_obs, &other_label, near.of(&other_obs));
                     }
                 }
             }
@@ -274,7 +361,7 @@ pub fn imitate(
                 failed += (e.end != EpisodeEnd::TimeOut) as usize;
             }
         }
-        let (obs_all, act_all) = data.tensors(device);
+        let (obs_all, act_all, w_all) = data.tensors(device);
         // The round's own states, before fitting: how far the policy is from the expert where
         // it (and the expert) now drive.
         // (Without relabels, a position the ring overwrote later in the round holds a newer
@@ -285,6 +372,16 @@ pub fn imitate(
             &obs_all.index_select(0, &new),
             &act_all.index_select(0, &new),
         );
+        let mse_near_new_states = if visited_near.is_empty() {
+            f64::NAN
+        } else {
+            let near_idx = Tensor::from_slice(&visited_near).to_device(device);
+            mse(
+                policy,
+                &obs_all.index_select(0, &near_idx),
+                &act_all.index_select(0, &near_idx),
+            )
+        };
 
         let len = data.len as i64;
         let mb = config.mini_batch as i64;
@@ -292,10 +389,12 @@ pub fn imitate(
             let perm = Tensor::randperm(len, (Kind::Int64, device));
             for b in 0..(len / mb).max(1) {
                 let idx = perm.narrow(0, b * mb, mb.min(len));
-                let loss = (policy.action_mean(&obs_all.index_select(0, &idx))
-                    - act_all.index_select(0, &idx))
-                .square()
-                .mean(Kind::Float);
+                let loss = weighted_mse(
+                    policy,
+                    &obs_all.index_select(0, &idx),
+                    &act_all.index_select(0, &idx),
+                    &w_all.index_select(0, &idx),
+                );
                 adam.zero_grad();
                 loss.backward();
                 adam.step(config.learning_rate);
@@ -308,6 +407,8 @@ pub fn imitate(
             samples: data.len,
             mse_new_states,
             mse_after: mse(policy, &obs_all, &act_all),
+            mse_near_new_states,
+            near_fraction: visited_near.len() as f64 / visited.len().max(1) as f64,
             commands,
             pos_error_cm: 100.0 * pos / commands.max(1) as f64,
             ori_error_deg: ori / commands.max(1) as f64,
@@ -331,15 +432,73 @@ mod tests {
     fn ring_keeps_the_newest_rows_where_push_says() {
         let mut d = Dataset::new(1, 1, 3);
         let at: Vec<i64> = (0..5)
-            .map(|v| d.push(&[v as f32], &[-(v as f32)]))
+            .map(|v| d.push(&[v as f32], &[-(v as f32)], 1.0 + v as f32))
             .collect();
         assert_eq!(at, vec![0, 1, 2, 0, 1]);
-        let (obs, act) = d.tensors(Device::Cpu);
+        let (obs, act, w) = d.tensors(Device::Cpu);
         let values = |t: &Tensor, idx: &[i64]| -> Vec<f32> {
             Vec::<f32>::try_from(&t.index_select(0, &Tensor::from_slice(idx)).view([-1])).unwrap()
         };
         assert_eq!(values(&obs, &at[3..]), vec![3.0, 4.0]);
         assert_eq!(values(&obs, &[2]), vec![2.0]);
         assert_eq!(values(&act, &at[4..]), vec![-4.0]);
+        let w = Vec::<f32>::try_from(&w).unwrap();
+        assert_eq!(w, vec![4.0, 5.0, 3.0]);
+    }
+
+    /// The weight is near_distance / d between 1 and near_weight, `d` the mean of the three
+    /// keypoint error norms wherever the group sits in the row.
+    #[test]
+    fn near_weight_grows_as_the_keypoint_error_shrinks() {
+        let w = NearWeight {
+            kp_at: 2,
+            near_distance: 0.15,
+            near_weight: 10.0,
+        };
+        let row = |d: [f32; 3]| {
+            let mut r = vec![7.0f32; 11];
+            for k in 0..3 {
+                // Each keypoint's error of norm d[k], spread over two axes.
+                let c = d[k] / 2f32.sqrt();
+                r[2 + 3 * k..5 + 3 * k].copy_from_slice(&[c, 0.0, -c]);
+            }
+            r
+        };
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-5;
+        assert!(close(w.distance(&row([0.01, 0.02, 0.03])), 0.02));
+        assert!(close(w.of(&row([0.03, 0.03, 0.03])) as f64, 5.0));
+        assert_eq!(w.of(&row([0.3, 0.4, 0.5])), 1.0);
+        assert_eq!(w.of(&row([0.0, 0.001, 0.0])), 10.0);
+    }
+
+    /// With unit weights the weighted loss is the plain MSE; a row weighted k times counts as
+    /// k copies of it.
+    #[test]
+    fn weighted_mse_counts_a_weight_as_copies() {
+        let cfg = crate::config::ModelConfig::default();
+        let dims = crate::model::ModelDims {
+            obs_dim: 3,
+            critic_obs_dim: 3,
+            action_dim: 2,
+        };
+        let policy = crate::model::ActorCritic::new(&cfg, dims, Device::Cpu, 1)
+            .unwrap()
+            .policy;
+        let obs = Tensor::from_slice(&[0.1f32, -0.2, 0.3, 1.0, 0.5, -0.7]).view([2, 3]);
+        let act = Tensor::from_slice(&[0.4f32, -0.4, 1.0, 2.0]).view([2, 2]);
+        let ones = Tensor::from_slice(&[1f32, 1.0]);
+        let plain = mse(&policy, &obs, &act);
+        let unit = tch::no_grad(|| weighted_mse(&policy, &obs, &act, &ones).double_value(&[]));
+        assert!((plain - unit).abs() < 1e-6, "{plain} vs {unit}");
+        let tripled = tch::no_grad(|| {
+            weighted_mse(&policy, &obs, &act, &Tensor::from_slice(&[3f32, 1.0])).double_value(&[])
+        });
+        let copies = Tensor::from_slice(&[0i64, 0, 0, 1]);
+        let expanded = mse(
+            &policy,
+            &obs.index_select(0, &copies),
+            &act.index_select(0, &copies),
+        );
+        assert!((tripled - expanded).abs() < 1e-6, "{tripled} vs {expanded}");
     }
 }

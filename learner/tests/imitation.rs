@@ -75,6 +75,9 @@ fn dagger_fits_the_policy_to_the_expert_on_its_own_states() {
         max_samples: 10_000,
         noise_std: 0.1,
         relabels: 0,
+        expert_share: 1.0,
+        near_weight: 1.0,
+        near_distance: 0.15,
         seed: 3,
     };
     let mut seen = 0;
@@ -104,6 +107,18 @@ fn dagger_fits_the_policy_to_the_expert_on_its_own_states() {
     let stats = imitate(&mut env, &mut expert, &model.policy, &small, |_| {}).unwrap();
     assert_eq!(stats[0].samples, 100);
     assert_eq!(stats[0].env_steps, 40 * 8);
+
+    // A lower first share, and near weighting, still imitate: the schedule starts at the share.
+    let weighted = ImitationConfig {
+        rounds: 2,
+        expert_share: 0.5,
+        near_weight: 8.0,
+        ..c
+    };
+    let stats = imitate(&mut env, &mut expert, &model.policy, &weighted, |_| {}).unwrap();
+    let betas: Vec<f64> = stats.iter().map(|s| s.expert_fraction).collect();
+    assert_eq!(betas, [0.5, 0.25]);
+    assert!(stats.iter().all(|s| (0.0..=1.0).contains(&s.near_fraction)));
 
     let bad = ImitationConfig {
         mini_batch: 0,
@@ -152,5 +167,73 @@ fn pretrain_cli_starts_a_run_and_refuses_to_overwrite_one() {
     assert!(!again.status.success());
     let err = String::from_utf8_lossy(&again.stderr);
     assert!(err.contains("already holds checkpoints"), "{err}");
+
+    // --init continues from that checkpoint: its env steps carry over, the schedule starts at
+    // --expert-share, and the actor moves on from the loaded weights.
+    let first = CheckpointManager::new(dir.join("checkpoints"), 3)
+        .unwrap()
+        .path_for(0);
+    let dir2 = dir.with_extension("init");
+    let _ = std::fs::remove_dir_all(&dir2);
+    let init = |from: &Path| {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_wbc"));
+        cmd.current_dir(root())
+            .args(["pretrain", "--config", "configs/smoke.toml", "--run-dir"])
+            .arg(&dir2)
+            .args([
+                "--envs",
+                "4",
+                "--rounds",
+                "2",
+                "--steps",
+                "10",
+                "--epochs",
+                "1",
+                "--expert-share",
+                "0.25",
+                "--near-weight",
+                "4",
+                "--init",
+            ])
+            .arg(from);
+        cmd.output().unwrap()
+    };
+    let missing = init(&dir.join("no-such.ckpt"));
+    assert!(!missing.status.success());
+    let err = String::from_utf8_lossy(&missing.stderr);
+    assert!(
+        err.contains("--init") && err.contains("no-such.ckpt"),
+        "{err}"
+    );
+    let out = init(&first);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (_, cont) = CheckpointManager::new(dir2.join("checkpoints"), 3)
+        .unwrap()
+        .load_latest_valid(tch::Device::Cpu)
+        .unwrap()
+        .expect("a checkpoint");
+    assert_eq!(cont.meta.total_env_steps, 2 * (2 * 10 * 4));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir2.join("pretrain.json")).unwrap())
+            .unwrap();
+    assert_eq!(report["rounds"][0]["expert_fraction"], 0.25);
+    assert_eq!(report["config"]["near_weight"], 4.0);
+    // The critic was loaded, not re-initialised (DAgger trains only the actor).
+    let critic = |c: &learner::Checkpoint| {
+        let m = c.model_map();
+        let mut names: Vec<&String> = m.keys().filter(|n| n.starts_with("critic")).collect();
+        names.sort();
+        assert!(!names.is_empty());
+        names
+            .iter()
+            .map(|n| Vec::<f32>::try_from(&m[*n].view([-1])).unwrap())
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(critic(&ckpt), critic(&cont));
     let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&dir2);
 }

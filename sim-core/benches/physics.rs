@@ -1,7 +1,8 @@
 //! Physics throughput: full ALMA robot (18 joints), each terrain kind, standing and with the arm
 //! moving, on 1 and 2 threads; and MuJoCo's ANYmal C (12 joints) measured in the same run as
-//! the peer; and flat ground once more with explicit velocity-product forces
-//! (`CoriolisMode::Explicit`, not the default: see its docs), the ratio to the default; and the
+//! the peer; and flat ground once more with upstream's semi-implicit and with always-explicit
+//! velocity-product forces (`CoriolisMode`; the default, `Adaptive`, is explicit only on the
+//! steps where the robot barely moves: each case prints the share of such steps); and the
 //! heap allocations per physics step with the arm moving (a counting global allocator around
 //! every case's timed loop: the step should allocate nothing in steady state). Prints one JSON object per
 //! line.
@@ -82,28 +83,42 @@ fn main() {
                     }
                 }
                 println!(
-                    "{{\"bench\":\"rapier_alma\",\"terrain\":\"{}\",\"arm\":\"{}\",\"threads\":{threads},\"envs\":{envs},\"physics_steps_per_s\":{steps_per_s:.0},\"per_core\":{per_core:.0},\"us_per_step_per_core\":{:.1}}}",
+                    "{{\"bench\":\"rapier_alma\",\"terrain\":\"{}\",\"arm\":\"{}\",\"threads\":{threads},\"envs\":{envs},\"physics_steps_per_s\":{steps_per_s:.0},\"per_core\":{per_core:.0},\"us_per_step_per_core\":{:.1},\"explicit_coriolis_share\":{:.3}}}",
                     kind.name(),
                     if arm_moving { "moving" } else { "still" },
-                    1e6 / per_core
+                    1e6 / per_core,
+                    m.explicit_share
                 );
             }
         }
     }
 
-    // The same flat, still, one-thread case with explicit velocity-product forces, so what that
-    // mode would buy is measured in the same run.
+    // The same flat, one-thread cases with upstream's semi-implicit and with always-explicit
+    // velocity-product forces, so what the default's switching buys is measured in the same run.
     if let Some(default_us) = rapier_flat_1t {
-        let explicit = PhysicsConfig {
-            coriolis: CoriolisMode::Explicit,
+        let with = |coriolis| PhysicsConfig {
+            coriolis,
             ..physics.clone()
         };
-        let us = bench.measure(&explicit, tiles[0], 1, false).us;
-        let explicit_us = us / (control_steps * explicit.decimation * 2) as f64;
-        println!(
-            "{{\"bench\":\"coriolis\",\"terrain\":\"flat\",\"semi_implicit_us\":{default_us:.1},\"explicit_us\":{explicit_us:.1},\"semi_implicit_over_explicit\":{:.2}}}",
-            default_us / explicit_us
-        );
+        for arm_moving in [false, true] {
+            let us = |mode| {
+                let c = with(mode);
+                bench.measure(&c, tiles[0], 1, arm_moving).us
+                    / (control_steps * c.decimation * 2) as f64
+            };
+            let default_us = if arm_moving {
+                us(CoriolisMode::Adaptive)
+            } else {
+                default_us
+            };
+            let (semi_us, explicit_us) =
+                (us(CoriolisMode::SemiImplicit), us(CoriolisMode::Explicit));
+            println!(
+                "{{\"bench\":\"coriolis\",\"terrain\":\"flat\",\"arm\":\"{}\",\"default_us\":{default_us:.1},\"semi_implicit_us\":{semi_us:.1},\"explicit_us\":{explicit_us:.1},\"semi_implicit_over_default\":{:.2}}}",
+                if arm_moving { "moving" } else { "still" },
+                semi_us / default_us
+            );
+        }
     }
 
     // Heap allocations in the flat, arm-moving, one-thread case's timed loop (the moving
@@ -146,6 +161,8 @@ struct Bench<'a> {
 struct Measured {
     us: f64,
     allocations: usize,
+    /// Share of the timed physics steps with explicit velocity-product forces.
+    explicit_share: f64,
 }
 
 impl Bench<'_> {
@@ -185,6 +202,13 @@ fn run(robot: &Robot, batch: &mut EnvBatch, steps: usize, arm_moving: bool) -> M
     for _ in 0..20 {
         batch.step(&targets, &mut reports);
     }
+    let coriolis = |batch: &EnvBatch| {
+        batch.envs.iter().fold((0, 0), |(t, e), env| {
+            let (ti, ei) = env.sim.coriolis_steps();
+            (t + ti, e + ei)
+        })
+    };
+    let (total0, explicit0) = coriolis(batch);
     let allocations = counting_alloc::allocations();
     let t = Instant::now();
     for s in 0..steps {
@@ -198,9 +222,13 @@ fn run(robot: &Robot, batch: &mut EnvBatch, steps: usize, arm_moving: bool) -> M
         }
         batch.step(&targets, &mut reports);
     }
+    let us = t.elapsed().as_secs_f64() * 1e6;
+    let allocations = counting_alloc::allocations() - allocations;
+    let (total, explicit) = coriolis(batch);
     Measured {
-        us: t.elapsed().as_secs_f64() * 1e6,
-        allocations: counting_alloc::allocations() - allocations,
+        us,
+        allocations,
+        explicit_share: (explicit - explicit0) as f64 / (total - total0).max(1) as f64,
     }
 }
 

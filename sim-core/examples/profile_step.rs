@@ -1,5 +1,5 @@
 //! Steps one standing robot on flat ground for a while: a target for `perf record`.
-//! `cargo run --release -p sim-core --example profile_step -- [control steps] [semi_implicit|explicit]`
+//! `cargo run --release -p sim-core --example profile_step -- [control steps] [semi_implicit|explicit|adaptive]`
 //! (the second argument picks `PhysicsConfig::coriolis`, for A/B runs of one binary).
 
 use nalgebra::Isometry3;
@@ -15,8 +15,11 @@ fn main() {
     let coriolis = match std::env::args().nth(2).as_deref() {
         None | Some("semi_implicit") => CoriolisMode::SemiImplicit,
         Some("explicit") => CoriolisMode::Explicit,
+        Some("adaptive") => CoriolisMode::Adaptive,
         Some(other) => {
-            eprintln!("unknown Coriolis mode {other:?}: expected explicit or semi_implicit");
+            eprintln!(
+                "unknown Coriolis mode {other:?}: expected explicit, adaptive or semi_implicit"
+            );
             std::process::exit(2);
         }
     };

@@ -122,6 +122,48 @@ fn tree_factorization_solves_like_dense_lu() {
     assert!((&a * &y - &b).amax() > 1e-3);
 }
 
+/// Patch 5: the symmetric elimination (`A = Lᵀ·D·L`, used for the mass matrix itself)
+/// solves a symmetric tree matrix like dense LU, and one factorisation object alternating
+/// with unsymmetric matrices (as the semi-implicit step's two matrices do not, but a
+/// multibody switching Coriolis treatment does) keeps no stale factor.
+#[test]
+fn symmetric_tree_factorization_solves_like_dense_lu() {
+    let parents = alma_like_parents();
+    let n = parents.len();
+    let unsym = tree_matrix(&parents, 11);
+    let sym = (&unsym + unsym.transpose()) * 0.5;
+    let b = DMatrix::from_fn(n, 2, |r, c| (r as f32 * 0.61 - c as f32).cos());
+    let mut f = MassFactorization::default();
+    for round in 0..2 {
+        f.factorize_symmetric(sym.as_view(), Some(&parents));
+        assert!(f.is_tree());
+        let mut x = b.clone();
+        assert!(f.solve_mut(&mut x));
+        let mut x_dense = b.clone();
+        assert!(LU::new(sym.clone()).solve_mut(&mut x_dense));
+        let err = (&x - &x_dense).amax();
+        assert!(
+            err < 1e-5,
+            "round {round}: symmetric tree vs dense differ by {err}"
+        );
+        // Then an unsymmetric matrix through the same object.
+        f.factorize(unsym.as_view(), Some(&parents));
+        let mut y = b.clone();
+        assert!(f.solve_mut(&mut y));
+        let residual = (&unsym * &y - &b).amax();
+        assert!(
+            residual < 1e-4,
+            "round {round}: unsymmetric residual {residual}"
+        );
+    }
+    // Given an unsymmetric matrix it factorises its lower triangle's mirror: a different
+    // matrix, so the solve is wrong (the test can tell the two apart).
+    f.factorize_symmetric(unsym.as_view(), Some(&parents));
+    let mut z = b.clone();
+    f.solve_mut(&mut z);
+    assert!((&unsym * &z - &b).amax() > 1e-3);
+}
+
 #[test]
 fn tree_factorization_falls_back_to_dense_lu() {
     let parents = alma_like_parents();

@@ -18,8 +18,12 @@ fn alma() -> Robot {
 }
 
 /// The robot standing while its arm swings through ±0.5 rad for `steps` control steps; the
-/// base position and joint angles after each step.
-fn swing(robot: &Robot, coriolis: CoriolisMode, steps: usize) -> Vec<(Vec<f64>, Vec<f64>)> {
+/// base position and joint angles after each step, and the sim's (physics steps, explicit ones).
+fn swing(
+    robot: &Robot,
+    coriolis: CoriolisMode,
+    steps: usize,
+) -> (Vec<(Vec<f64>, Vec<f64>)>, (u64, u64)) {
     let config = PhysicsConfig {
         coriolis,
         ..PhysicsConfig::default()
@@ -42,7 +46,7 @@ fn swing(robot: &Robot, coriolis: CoriolisMode, steps: usize) -> Vec<(Vec<f64>, 
         let st = sim.state();
         out.push((st.base_pos.iter().copied().collect(), st.q.clone()));
     }
-    out
+    (out, sim.coriolis_steps())
 }
 
 #[test]
@@ -50,8 +54,10 @@ fn explicit_coriolis_moves_the_robot_like_semi_implicit() {
     let robot = alma();
     // 1 s with the arm swinging at 1 Hz: fast enough for the velocity-product terms to matter
     // (the arm's joints reach ≈ 3 rad/s), short enough that contact chaos does not dominate.
-    let explicit = swing(&robot, CoriolisMode::Explicit, 50);
-    let semi = swing(&robot, CoriolisMode::SemiImplicit, 50);
+    let (explicit, (total, n_explicit)) = swing(&robot, CoriolisMode::Explicit, 50);
+    assert_eq!(n_explicit, total);
+    let (semi, (_, n_explicit)) = swing(&robot, CoriolisMode::SemiImplicit, 50);
+    assert_eq!(n_explicit, 0);
     let mut worst_base: f64 = 0.0;
     let mut worst_joint: f64 = 0.0;
     for ((pe, qe), (ps, qs)) in explicit.iter().zip(&semi) {
@@ -71,6 +77,52 @@ fn explicit_coriolis_moves_the_robot_like_semi_implicit() {
     assert!(
         explicit.last() != semi.last(),
         "explicit and semi-implicit gave bit-identical states: the mode is not applied"
+    );
+}
+
+/// Patch 5: the adaptive mode steps explicitly while the robot stands still and
+/// semi-implicitly while its arm swings, and moves it as the semi-implicit mode does.
+#[test]
+fn adaptive_coriolis_is_explicit_only_while_the_robot_barely_moves() {
+    let robot = alma();
+    let config = PhysicsConfig {
+        coriolis: CoriolisMode::Adaptive,
+        ..PhysicsConfig::default()
+    };
+    let start = Isometry3::translation(0.0, 0.0, robot.config.init_height);
+    let mut sim = RobotSim::new(&robot, &flat_tile(8.0), config, start);
+    // Settling after the drop, then 2 s of standing.
+    for _ in 0..100 {
+        assert!(!sim.step().failed);
+    }
+    let (total0, explicit0) = sim.coriolis_steps();
+    for _ in 0..100 {
+        assert!(!sim.step().failed);
+    }
+    let (total, explicit) = sim.coriolis_steps();
+    let standing = (explicit - explicit0) as f64 / (total - total0) as f64;
+    assert!(
+        standing > 0.9,
+        "standing: {:.0}% of physics steps explicit",
+        100.0 * standing
+    );
+    assert!(explicit0 < total0, "the drop itself was all explicit");
+
+    // Swinging the arm at ≈ 3 rad/s: semi-implicit nearly throughout, and the same motion.
+    let (adaptive, (total, explicit)) = swing(&robot, CoriolisMode::Adaptive, 50);
+    assert!(
+        (explicit as f64) < 0.2 * total as f64,
+        "swinging: {explicit} of {total} physics steps explicit"
+    );
+    let (semi, _) = swing(&robot, CoriolisMode::SemiImplicit, 50);
+    let worst_joint = adaptive
+        .iter()
+        .zip(&semi)
+        .flat_map(|((_, qa), (_, qs))| qa.iter().zip(qs).map(|(a, b)| (a - b).abs()))
+        .fold(0.0f64, f64::max);
+    assert!(
+        worst_joint < 0.01,
+        "joint angles differ by {worst_joint} rad"
     );
 }
 

@@ -113,6 +113,21 @@ enum Cmd {
         /// Data set capacity [samples]; the oldest are overwritten beyond it.
         #[arg(long, default_value_t = 1_000_000)]
         max_samples: usize,
+        /// Start from this checkpoint's model (policy, critic, normalisers) instead of a fresh
+        /// one, e.g. a PPO-trained policy to correct where it stalls; its env steps carry over.
+        #[arg(long)]
+        init: Option<PathBuf>,
+        /// The expert's share of envs in round 0, halved every round (below 1 with --init:
+        /// label the policy's own states).
+        #[arg(long, default_value_t = 1.0)]
+        expert_share: f64,
+        /// Largest loss weight of a row near its command: clamp(D / d, 1, W) with d the row's
+        /// mean keypoint distance and D --near-distance; 1 is plain MSE.
+        #[arg(long, default_value_t = 1.0)]
+        near_weight: f64,
+        /// D of --near-weight [m].
+        #[arg(long, default_value_t = 0.15)]
+        near_distance: f64,
     },
     /// Export the newest valid checkpoint of a run as a deployment bundle.
     Export {
@@ -253,6 +268,7 @@ fn pretrain(
     expert: Expert,
     envs: usize,
     imitation: &learner::imitation::ImitationConfig,
+    init: Option<&Path>,
 ) -> Result<()> {
     let run_dir = &config.cluster.run_dir;
     let mgr = CheckpointManager::new(run_dir.join("checkpoints"), config.train.runner.keep_last)?;
@@ -281,6 +297,22 @@ fn pretrain(
         action_dim: dims.action_dim,
     };
     let mut ppo = learner::Ppo::new(&config.train, dims)?;
+    let init_env_steps = match init {
+        Some(path) => {
+            let ckpt = learner::checkpoint::Checkpoint::load(path, ppo.model.device())
+                .with_context(|| format!("--init {}", path.display()))?;
+            ppo.restore(&ckpt)
+                .with_context(|| format!("--init {}", path.display()))?;
+            eprintln!(
+                "starting from {} (iteration {}, {} env steps)",
+                path.display(),
+                ckpt.meta.iteration,
+                ckpt.meta.total_env_steps
+            );
+            ckpt.meta.total_env_steps
+        }
+        None => 0,
+    };
     // In a target-velocity env the experts' position targets become goals to steer toward.
     use sim_core::eval::{ArmIk, ArmRate, ArmRateConfig, TowardGoal, WholeBodyIk};
     let (mut expert, name): (Box<dyn sim_core::eval::Relabel>, &str) = match expert {
@@ -315,12 +347,15 @@ fn pretrain(
         imitation,
         |r| {
             eprintln!(
-                "round {} (expert share {:.2}): {} samples, MSE on new states {:.4} -> {:.4} on all; \
+                "round {} (expert share {:.2}): {} samples, MSE on new states {:.4} \
+                 ({:.0}% near: {:.4}) -> {:.4} on all; \
                  {} commands {:.1} cm / {:.1} deg, {}/{} episodes failed, {:.0} s",
                 r.round,
                 r.expert_fraction,
                 r.samples,
                 r.mse_new_states,
+                100.0 * r.near_fraction,
+                r.mse_near_new_states,
                 r.mse_after,
                 r.commands,
                 r.pos_error_cm,
@@ -333,7 +368,7 @@ fn pretrain(
     )?;
     ppo.num_updates = 0;
     let mut ckpt = ppo.checkpoint(&config.train, 0)?;
-    ckpt.meta.total_env_steps = rounds.last().map_or(0, |r| r.env_steps);
+    ckpt.meta.total_env_steps = init_env_steps + rounds.last().map_or(0, |r| r.env_steps);
     ckpt.meta.runner_state = serde_json::json!({ "run_config_hash": config.hash() });
     ckpt.env_state = b"{}".to_vec();
     std::fs::create_dir_all(run_dir)?;
@@ -344,6 +379,7 @@ fn pretrain(
             "config": imitation,
             "expert": name,
             "envs": envs,
+            "init": init.map(|p| p.display().to_string()),
             "rounds": rounds,
         }))?,
     )?;
@@ -418,6 +454,10 @@ fn main() -> Result<()> {
             noise,
             relabels,
             max_samples,
+            init,
+            expert_share,
+            near_weight,
+            near_distance,
         } => {
             let config = load_config(&run)?;
             let imitation = learner::imitation::ImitationConfig {
@@ -427,10 +467,13 @@ fn main() -> Result<()> {
                 noise_std: noise,
                 relabels,
                 max_samples,
+                expert_share,
+                near_weight,
+                near_distance,
                 seed: config.train.seed,
                 ..Default::default()
             };
-            pretrain(&config, expert, envs, &imitation)
+            pretrain(&config, expert, envs, &imitation, init.as_deref())
         }
         Cmd::Export { run, out } => {
             let config = load_config(&run)?;

@@ -11,5 +11,5 @@ mod state;
 
 pub use ground::flat_tile;
 pub use shape::parry_shape;
-pub use sim::{CoriolisMode, PhysicsConfig, RobotSim, StepReport};
+pub use sim::{CoriolisMode, PhysicsConfig, RobotSim, StepReport, ADAPTIVE_EXPLICIT_BELOW};
 pub use state::RobotState;

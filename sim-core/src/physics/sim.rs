@@ -43,7 +43,6 @@ pub struct PhysicsConfig {
 pub enum CoriolisMode {
     /// Upstream rapier: linearised into a second, unsymmetric `M + dt·∂c/∂v` factorised every
     /// step, with an energy check that falls back to the explicit solve.
-    #[default]
     SemiImplicit,
     /// Computed from the step's velocities and applied as forces, as MuJoCo's Euler
     /// integrator does: one symmetric mass matrix per step, assembled and factorised once,
@@ -52,9 +51,30 @@ pub enum CoriolisMode {
     /// PD control its joints reached 38 rad/s and never settled (the semi-implicit step: 2-7
     /// rad/s, settled to 1 cm). Smooth motion matches the semi-implicit step (tested).
     Explicit,
+    /// Explicit on the steps where the robot barely moves (`dt · max|v| <`
+    /// [`ADAPTIVE_EXPLICIT_BELOW`], the largest generalized speed), semi-implicit otherwise
+    /// (rapier patch 5, `Multibody::set_explicit_coriolis_below`). Where the two treatments
+    /// differ measurably, or the explicit one is unstable, the speeds are far above the
+    /// threshold. The default.
+    #[default]
+    Adaptive,
 }
 
+/// `dt · max|v|` below which [`CoriolisMode::Adaptive`] steps explicitly: upstream rapier's own
+/// threshold below which its energy guard judges a step's motion insignificant (0.2 rad/s or
+/// m/s at dt = 5 ms).
+pub const ADAPTIVE_EXPLICIT_BELOW: f64 = 1.0e-3;
+
 impl CoriolisMode {
+    /// The threshold `Multibody::set_explicit_coriolis_below` takes for this mode.
+    fn explicit_below(self) -> f32 {
+        match self {
+            Self::SemiImplicit => 0.0,
+            Self::Explicit => f32::INFINITY,
+            Self::Adaptive => ADAPTIVE_EXPLICIT_BELOW as f32,
+        }
+    }
+
     fn is_default(&self) -> bool {
         *self == Self::default()
     }
@@ -147,6 +167,10 @@ pub struct RobotSim {
     /// Nominal mass properties per body, so added mass is always relative to the model.
     nominal_mass: Vec<MassProperties>,
     state: RobotState,
+    /// Physics steps taken, and those of them with explicit velocity-product forces
+    /// ([`CoriolisMode`]).
+    physics_steps: u64,
+    explicit_coriolis_steps: u64,
 }
 
 const ROBOT_GROUP: Group = Group::GROUP_1;
@@ -290,7 +314,7 @@ impl RobotSim {
                 slot.dof = mb.link(slot.link).expect("link exists").assembly_id();
                 mb.armature_mut()[slot.dof] = aj.motor.armature as f32;
             }
-            mb.set_explicit_coriolis(config.coriolis == CoriolisMode::Explicit);
+            mb.set_explicit_coriolis_below(config.coriolis.explicit_below());
         }
 
         let ee = robot.config.ee_link.as_ref().map(|l| {
@@ -313,6 +337,8 @@ impl RobotSim {
             just_reset: true,
             held_base: None,
             nominal_mass,
+            physics_steps: 0,
+            explicit_coriolis_steps: 0,
             state: RobotState::new(n, robot.feet.len()),
         };
         sim.set_joint_state(&robot.default_positions(), &vec![0.0; n]);
@@ -389,6 +415,13 @@ impl RobotSim {
             }
         }
         self.world.step();
+        self.physics_steps += 1;
+        let explicit = self
+            .world
+            .multibody_joints
+            .get_multibody(self.multibody)
+            .is_some_and(|mb| mb.last_step_explicit_coriolis());
+        self.explicit_coriolis_steps += explicit as u64;
         if let Some(pose) = self.held_base {
             self.place_base(&pose);
         }
@@ -399,6 +432,12 @@ impl RobotSim {
     /// touch the ground but cannot move the base.
     pub fn set_hold_base(&mut self, hold: bool) {
         self.held_base = hold.then(|| self.body_pose(0));
+    }
+
+    /// (physics steps taken, those with explicit velocity-product forces): how often
+    /// [`CoriolisMode::Adaptive`] took the cheaper step.
+    pub fn coriolis_steps(&self) -> (u64, u64) {
+        (self.physics_steps, self.explicit_coriolis_steps)
     }
 
     pub fn holds_base(&self) -> bool {

@@ -325,6 +325,11 @@ impl PoseTrackingEnv {
         t.window_err = (0.0, 0.0, 0);
     }
 
+    /// Where each group sits in the policy observation row.
+    pub fn policy_layout(&self) -> &ObsLayout {
+        &self.shared.policy_layout
+    }
+
     /// Rewrites the keypoint-error part of env `i`'s policy observation row `obs` as if its
     /// command were `target` (env-world frame), for the state at hand: an expert's label for
     /// another command then pairs with the observation it belongs to (imitation's relabelling).
