@@ -99,9 +99,20 @@ fn main() -> anyhow::Result<()> {
         let mut expert = ArmRate::new(envs, c);
         let records = eval::run(&mut env, &mut expert, &commands, |_, _| {});
         let s = eval::summarize(&records);
+        // How often the default `CoriolisMode::Adaptive` took the explicit step in this task.
+        let (steps, explicit) = (0..envs).fold((0, 0), |(t, e), i| {
+            let (ti, ei) = env.sim(i).coriolis_steps();
+            (t + ti, e + ei)
+        });
         println!(
-            "{name:40} pos {:.2} / {:.2} cm  ori {:.2} / {:.2} deg  failed {}/{}",
-            s.pos_mean_cm, s.pos_median_cm, s.ori_mean_deg, s.ori_median_deg, s.failed, s.commands
+            "{name:40} pos {:.2} / {:.2} cm  ori {:.2} / {:.2} deg  failed {}/{}  explicit Coriolis steps {:.1}%",
+            s.pos_mean_cm,
+            s.pos_median_cm,
+            s.ori_mean_deg,
+            s.ori_median_deg,
+            s.failed,
+            s.commands,
+            100.0 * explicit as f64 / steps.max(1) as f64
         );
     }
     Ok(())

@@ -17,13 +17,12 @@ fn alma() -> Robot {
         .unwrap()
 }
 
+/// Per control step: the base position and the joint angles.
+type Course = Vec<(Vec<f64>, Vec<f64>)>;
+
 /// The robot standing while its arm swings through ±0.5 rad for `steps` control steps; the
 /// base position and joint angles after each step, and the sim's (physics steps, explicit ones).
-fn swing(
-    robot: &Robot,
-    coriolis: CoriolisMode,
-    steps: usize,
-) -> (Vec<(Vec<f64>, Vec<f64>)>, (u64, u64)) {
+fn swing(robot: &Robot, coriolis: CoriolisMode, steps: usize) -> (Course, (u64, u64)) {
     let config = PhysicsConfig {
         coriolis,
         ..PhysicsConfig::default()

@@ -37,7 +37,7 @@ pub struct PhysicsConfig {
 }
 
 /// How the robot's velocity-product forces (Coriolis, centrifugal, gyroscopic) enter a step
-/// (our rapier patch 3, `Multibody::set_explicit_coriolis`).
+/// (our rapier patches 3 and 5, `Multibody::set_explicit_coriolis_below`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum CoriolisMode {
