@@ -108,7 +108,7 @@ fn dagger_fits_the_policy_to_the_expert_on_its_own_states() {
     assert_eq!(stats[0].samples, 100);
     assert_eq!(stats[0].env_steps, 40 * 8);
 
-    // A lower first share, and near weighting, still imitate: the schedule starts at the share.
+    // A lower first share, with near weighting: the schedule starts at the share.
     let weighted = ImitationConfig {
         rounds: 2,
         expert_share: 0.5,
@@ -128,6 +128,21 @@ fn dagger_fits_the_policy_to_the_expert_on_its_own_states() {
     assert!(err.to_string().contains("mini_batch"), "{err}");
 }
 
+/// Asserts a `wbc` run succeeded and returns the newest checkpoint of its run dir.
+fn succeeded_with_checkpoint(out: &std::process::Output, run_dir: &Path) -> learner::Checkpoint {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    CheckpointManager::new(run_dir.join("checkpoints"), 3)
+        .unwrap()
+        .load_latest_valid(tch::Device::Cpu)
+        .unwrap()
+        .expect("a checkpoint")
+        .1
+}
+
 /// `wbc pretrain` writes a loadable iteration-0 checkpoint that counts its env steps, and
 /// refuses to start over a run that already has checkpoints.
 #[test]
@@ -145,17 +160,7 @@ fn pretrain_cli_starts_a_run_and_refuses_to_overwrite_one() {
             .output()
             .unwrap()
     };
-    let out = run(&dir);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let (_, ckpt) = CheckpointManager::new(dir.join("checkpoints"), 3)
-        .unwrap()
-        .load_latest_valid(tch::Device::Cpu)
-        .unwrap()
-        .expect("a checkpoint");
+    let ckpt = succeeded_with_checkpoint(&run(&dir), &dir);
     assert_eq!(ckpt.meta.iteration, 0);
     assert_eq!(ckpt.meta.num_updates, 0);
     assert_eq!(ckpt.meta.total_env_steps, 2 * 10 * 4);
@@ -205,17 +210,7 @@ fn pretrain_cli_starts_a_run_and_refuses_to_overwrite_one() {
         err.contains("--init") && err.contains("no-such.ckpt"),
         "{err}"
     );
-    let out = init(&first);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let (_, cont) = CheckpointManager::new(dir2.join("checkpoints"), 3)
-        .unwrap()
-        .load_latest_valid(tch::Device::Cpu)
-        .unwrap()
-        .expect("a checkpoint");
+    let cont = succeeded_with_checkpoint(&init(&first), &dir2);
     assert_eq!(cont.meta.total_env_steps, 2 * (2 * 10 * 4));
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir2.join("pretrain.json")).unwrap())
