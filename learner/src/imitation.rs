@@ -159,9 +159,13 @@ impl NearWeight {
             / 3.0
     }
 
+    /// The weight of a row at mean keypoint distance `d`.
+    fn at(&self, d: f64) -> f32 {
+        (self.near_distance / d.max(1e-9)).clamp(1.0, self.near_weight) as f32
+    }
+
     fn of(&self, obs: &[f32]) -> f32 {
-        let d = self.distance(obs).max(1e-9);
-        (self.near_distance / d).clamp(1.0, self.near_weight) as f32
+        self.at(self.distance(obs))
     }
 }
 
@@ -332,9 +336,10 @@ pub fn imitate(
                     *e = a + z;
                 }
                 let row = &obs[i * od..(i + 1) * od];
-                let at = data.push(row, &labels[rows], near.of(row));
+                let d = near.distance(row);
+                let at = data.push(row, &labels[rows], near.at(d));
                 visited.push(at);
-                if near.distance(row) < config.near_distance {
+                if d < config.near_distance {
                     visited_near.push(at);
                 }
                 for _ in 0..config.relabels {

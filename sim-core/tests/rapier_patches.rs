@@ -1,6 +1,7 @@
-//! Behaviour of rapier patch 3 (`third_party/rapier3d/PATCHES.md`): optional explicit
-//! velocity-product forces, forward kinematics only after a user change, and joint-limit rows
-//! that skip their solve while the limit is not violated. Each test fails if its part of the
+//! Behaviour of rapier patches 3 and 5 (`third_party/rapier3d/PATCHES.md`): optional explicit
+//! velocity-product forces and the adaptive switch between them and the semi-implicit ones,
+//! forward kinematics only after a user change, and joint-limit rows that skip their solve
+//! while the limit is not violated. Each test fails if its part of the
 //! patch is wrong: under smooth motion the explicit robot must move like the semi-implicit one
 //! (the explicit mode is not the default: hard arm motion destabilises it, see `CoriolisMode`),
 //! a body the user moves between steps must stay moved and carry its links, and a limit must
