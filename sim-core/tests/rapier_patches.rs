@@ -21,9 +21,15 @@ fn alma() -> Robot {
 /// Per control step: the base position and the joint angles.
 type Course = Vec<(Vec<f64>, Vec<f64>)>;
 
-/// The robot standing while its arm swings through ±0.5 rad for `steps` control steps; the
-/// base position and joint angles after each step, and the sim's (physics steps, explicit ones).
-fn swing(robot: &Robot, coriolis: CoriolisMode, steps: usize) -> (Course, (u64, u64)) {
+/// The robot standing while its arm swings through ±`amplitude` rad at 1 Hz for `steps`
+/// control steps; the base position and joint angles after each step, and the sim's (physics
+/// steps, explicit ones).
+fn swing(
+    robot: &Robot,
+    coriolis: CoriolisMode,
+    amplitude: f64,
+    steps: usize,
+) -> (Course, (u64, u64)) {
     let config = PhysicsConfig {
         coriolis,
         ..PhysicsConfig::default()
@@ -36,7 +42,7 @@ fn swing(robot: &Robot, coriolis: CoriolisMode, steps: usize) -> (Course, (u64, 
     for s in 0..steps {
         let mut q = q0.clone();
         for j in arm.clone() {
-            q[j] += 0.5 * (s as f64 * 0.02 * std::f64::consts::TAU + j as f64).sin();
+            q[j] += amplitude * (s as f64 * 0.02 * std::f64::consts::TAU + j as f64).sin();
         }
         sim.set_targets(&q);
         assert!(
@@ -54,9 +60,9 @@ fn explicit_coriolis_moves_the_robot_like_semi_implicit() {
     let robot = alma();
     // 1 s with the arm swinging at 1 Hz: fast enough for the velocity-product terms to matter
     // (the arm's joints reach ≈ 3 rad/s), short enough that contact chaos does not dominate.
-    let (explicit, (total, n_explicit)) = swing(&robot, CoriolisMode::Explicit, 50);
+    let (explicit, (total, n_explicit)) = swing(&robot, CoriolisMode::Explicit, 0.5, 50);
     assert_eq!(n_explicit, total);
-    let (semi, (_, n_explicit)) = swing(&robot, CoriolisMode::SemiImplicit, 50);
+    let (semi, (_, n_explicit)) = swing(&robot, CoriolisMode::SemiImplicit, 0.5, 50);
     assert_eq!(n_explicit, 0);
     let mut worst_base: f64 = 0.0;
     let mut worst_joint: f64 = 0.0;
@@ -80,10 +86,11 @@ fn explicit_coriolis_moves_the_robot_like_semi_implicit() {
     );
 }
 
-/// Patch 5: the adaptive mode steps explicitly while the robot stands still and
-/// semi-implicitly while its arm swings, and moves it as the semi-implicit mode does.
+/// Patch 5: the adaptive mode steps explicitly while the robot stands still or moves slowly
+/// (`dt · max|v|` below `ADAPTIVE_EXPLICIT_BELOW`, 2 rad/s at 5 ms) and semi-implicitly while
+/// its arm swings fast, and moves it as the semi-implicit mode does.
 #[test]
-fn adaptive_coriolis_is_explicit_only_while_the_robot_barely_moves() {
+fn adaptive_coriolis_is_explicit_only_while_the_robot_moves_slowly() {
     let robot = alma();
     let config = PhysicsConfig {
         coriolis: CoriolisMode::Adaptive,
@@ -108,22 +115,26 @@ fn adaptive_coriolis_is_explicit_only_while_the_robot_barely_moves() {
     );
     assert!(explicit0 < total0, "the drop itself was all explicit");
 
-    // Swinging the arm at ≈ 3 rad/s: semi-implicit nearly throughout, and the same motion.
-    let (adaptive, (total, explicit)) = swing(&robot, CoriolisMode::Adaptive, 50);
-    assert!(
-        (explicit as f64) < 0.2 * total as f64,
-        "swinging: {explicit} of {total} physics steps explicit"
-    );
-    let (semi, _) = swing(&robot, CoriolisMode::SemiImplicit, 50);
-    let worst_joint = adaptive
-        .iter()
-        .zip(&semi)
-        .flat_map(|((_, qa), (_, qs))| qa.iter().zip(qs).map(|(a, b)| (a - b).abs()))
-        .fold(0.0f64, f64::max);
-    assert!(
-        worst_joint < 0.01,
-        "joint angles differ by {worst_joint} rad"
-    );
+    // The arm swinging at ≈ 3 rad/s (±0.5 rad at 1 Hz): semi-implicit nearly throughout, and
+    // the same motion; at ≈ 0.6 rad/s (±0.1 rad) mostly explicit.
+    for (amplitude, lo, hi) in [(0.5, 0.0, 0.2), (0.1, 0.6, 1.0)] {
+        let (adaptive, (total, explicit)) = swing(&robot, CoriolisMode::Adaptive, amplitude, 50);
+        let share = explicit as f64 / total as f64;
+        assert!(
+            (lo..=hi).contains(&share),
+            "swinging ±{amplitude} rad: {explicit} of {total} physics steps explicit"
+        );
+        let (semi, _) = swing(&robot, CoriolisMode::SemiImplicit, amplitude, 50);
+        let worst_joint = adaptive
+            .iter()
+            .zip(&semi)
+            .flat_map(|((_, qa), (_, qs))| qa.iter().zip(qs).map(|(a, b)| (a - b).abs()))
+            .fold(0.0f64, f64::max);
+        assert!(
+            worst_joint < 0.01,
+            "swinging ±{amplitude} rad: joint angles differ by {worst_joint} rad"
+        );
+    }
 }
 
 /// A free-floating two-link multibody (no gravity): a root box and a child on a revolute joint.

@@ -51,19 +51,22 @@ pub enum CoriolisMode {
     /// PD control its joints reached 38 rad/s and never settled (the semi-implicit step: 2-7
     /// rad/s, settled to 1 cm). Smooth motion matches the semi-implicit step (tested).
     Explicit,
-    /// Explicit on the steps where the robot barely moves (`dt · max|v| <`
+    /// Explicit on the steps where the robot moves slowly (`dt · max|v| <`
     /// [`ADAPTIVE_EXPLICIT_BELOW`], the largest generalized speed), semi-implicit otherwise
-    /// (rapier patch 5, `Multibody::set_explicit_coriolis_below`). Where the two treatments
-    /// differ measurably, or the explicit one is unstable, the speeds are far above the
-    /// threshold. The default.
+    /// (rapier patch 5, `Multibody::set_explicit_coriolis_below`). Where the explicit one is
+    /// unstable, the speeds are far above the threshold. The default.
     #[default]
     Adaptive,
 }
 
-/// `dt · max|v|` below which [`CoriolisMode::Adaptive`] steps explicitly: upstream rapier's own
-/// threshold below which its energy guard judges a step's motion insignificant (0.2 rad/s or
-/// m/s at dt = 5 ms).
-pub const ADAPTIVE_EXPLICIT_BELOW: f64 = 1.0e-3;
+/// `dt · max|v|` below which [`CoriolisMode::Adaptive`] steps explicitly: 2 rad/s or m/s at
+/// dt = 5 ms, where the explicit and semi-implicit steps' matrices differ by about 1 % of the
+/// inertia. Session 13 used upstream's "insignificant motion" threshold, 1e-3, which left
+/// 17 % of the task's steps explicit; at 1e-2 it is 77 %, and every controller's evaluation
+/// (policy and baselines, 256 flat commands) is unchanged or has fewer falls, while the
+/// whirl of the always-explicit mode (38 rad/s, session 11) stays far above it
+/// (docs/RESULTS.md, "Session 14" under Physics).
+pub const ADAPTIVE_EXPLICIT_BELOW: f64 = 1.0e-2;
 
 impl CoriolisMode {
     /// The threshold `Multibody::set_explicit_coriolis_below` takes for this mode.
