@@ -130,6 +130,9 @@ pub struct RoundStats {
     pub mse_near_new_states: f64,
     /// Share of this round's new states nearer than `near_distance`.
     pub near_fraction: f64,
+    /// Share of this round's new states labelled with the policy's own action because the
+    /// expert is not trusted on their command ([`Relabel::trusted`]).
+    pub self_labelled_fraction: f64,
     pub commands: usize,
     pub pos_error_cm: f64,
     pub ori_error_deg: f64,
@@ -307,6 +310,7 @@ pub fn imitate(
         let mut visited = Vec::with_capacity(config.steps_per_round * n);
         // Those of them nearer the command than `near_distance`.
         let mut visited_near = Vec::new();
+        let mut self_labelled = 0usize;
         for _ in 0..config.steps_per_round {
             let obs = env.observations();
             expert.act(env, &mut labels);
@@ -337,7 +341,16 @@ pub fn imitate(
                 }
                 let row = &obs[i * od..(i + 1) * od];
                 let d = near.distance(row);
-                let at = data.push(row, &labels[rows], near.at(d));
+                // Where the expert cannot meet the command, the policy is its own teacher:
+                // its current action anchors what it learned there (by PPO) instead of being
+                // pulled toward a label that fails.
+                let label = if expert.trusted(i) {
+                    &labels[rows]
+                } else {
+                    self_labelled += 1;
+                    &own[rows]
+                };
+                let at = data.push(row, label, near.at(d));
                 visited.push(at);
                 if d < config.near_distance {
                     visited_near.push(at);
@@ -414,6 +427,7 @@ pub fn imitate(
             mse_after: mse(policy, &obs_all, &act_all),
             mse_near_new_states,
             near_fraction: visited_near.len() as f64 / visited.len().max(1) as f64,
+            self_labelled_fraction: self_labelled as f64 / visited.len().max(1) as f64,
             commands,
             pos_error_cm: 100.0 * pos / commands.max(1) as f64,
             ori_error_deg: ori / commands.max(1) as f64,

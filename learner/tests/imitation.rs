@@ -25,12 +25,18 @@ fn smoke() -> RunConfig {
     c
 }
 
-/// a_j = 0.5 · tanh(Σ_i w_ji · obs_i) with fixed pseudo-random weights.
+/// a_j = 0.5 · tanh(Σ_i w_ji · obs_i) with fixed pseudo-random weights; not trusted on the
+/// envs below `distrust`.
 struct LinearExpert {
     w: Vec<f32>,
+    distrust: usize,
 }
 
-impl Relabel for LinearExpert {}
+impl Relabel for LinearExpert {
+    fn trusted(&self, i: usize) -> bool {
+        i >= self.distrust
+    }
+}
 
 impl Controller for LinearExpert {
     fn act(&mut self, env: &PoseTrackingEnv, actions: &mut [f32]) {
@@ -65,7 +71,7 @@ fn dagger_fits_the_policy_to_the_expert_on_its_own_states() {
     let w = (0..od * ad)
         .map(|k| ((k * 7919 % 101) as f32 / 101.0 - 0.5) * 0.6)
         .collect();
-    let mut expert = LinearExpert { w };
+    let mut expert = LinearExpert { w, distrust: 0 };
     let c = ImitationConfig {
         rounds: 3,
         steps_per_round: 40,
@@ -96,6 +102,7 @@ fn dagger_fits_the_policy_to_the_expert_on_its_own_states() {
         stats[2].mse_new_states
     );
     assert!(stats.iter().all(|s| s.mse_after < s.mse_new_states));
+    assert!(stats.iter().all(|s| s.self_labelled_fraction == 0.0));
 
     // The ring keeps the newest `max_samples` rows.
     let small = ImitationConfig {
@@ -126,6 +133,73 @@ fn dagger_fits_the_policy_to_the_expert_on_its_own_states() {
     };
     let err = imitate(&mut env, &mut expert, &model.policy, &bad, |_| {}).unwrap_err();
     assert!(err.to_string().contains("mini_batch"), "{err}");
+}
+
+/// Where the expert is not trusted ([`Relabel::trusted`]) the policy's own action is the
+/// label: a policy driving alone with no trusted env is fitted to itself and stays where it
+/// is, while trusting half the envs moves it.
+#[test]
+fn an_untrusted_expert_leaves_the_policy_to_itself() {
+    tch::set_num_threads(1);
+    let config = smoke();
+    let assets = config.sim.assets().unwrap();
+    let n = 8;
+    let mut env = config.sim.make_env(&assets, n, 5).unwrap();
+    let (od, ad) = (env.obs_dim(), env.action_dim());
+    let model = ActorCritic::new(
+        &config.train.model,
+        ModelDims {
+            obs_dim: od,
+            critic_obs_dim: env.critic_obs_dim(),
+            action_dim: ad,
+        },
+        tch::Device::Cpu,
+        5,
+    )
+    .unwrap();
+    let probe = tch::Tensor::from_slice(env.observations()).view([n as i64, od as i64]);
+    let before = model.policy.act_inference(&probe);
+    let w: Vec<f32> = (0..od * ad)
+        .map(|k| ((k * 7919 % 101) as f32 / 101.0 - 0.5) * 0.6)
+        .collect();
+    let c = ImitationConfig {
+        rounds: 2,
+        steps_per_round: 20,
+        epochs: 5,
+        mini_batch: 64,
+        learning_rate: 3e-3,
+        max_samples: 10_000,
+        noise_std: 0.1,
+        relabels: 0,
+        expert_share: 0.0,
+        near_weight: 1.0,
+        near_distance: 0.15,
+        seed: 5,
+    };
+    let mut nobody = LinearExpert {
+        w: w.clone(),
+        distrust: n,
+    };
+    let stats = imitate(&mut env, &mut nobody, &model.policy, &c, |_| {}).unwrap();
+    assert!(stats.iter().all(|s| s.self_labelled_fraction == 1.0));
+    assert!(stats.iter().all(|s| s.mse_new_states < 1e-10), "{stats:?}");
+    let moved = (model.policy.act_inference(&probe) - &before)
+        .abs()
+        .max()
+        .double_value(&[]);
+    assert!(moved < 1e-6, "the self-labelled policy moved by {moved}");
+
+    let mut half = LinearExpert { w, distrust: n / 2 };
+    let stats = imitate(&mut env, &mut half, &model.policy, &c, |_| {}).unwrap();
+    assert!(stats.iter().all(|s| s.self_labelled_fraction == 0.5));
+    let moved = (model.policy.act_inference(&probe) - &before)
+        .abs()
+        .max()
+        .double_value(&[]);
+    assert!(
+        moved > 1e-3,
+        "half the envs trusted, and the policy moved by only {moved}"
+    );
 }
 
 /// Asserts a `wbc` run succeeded and returns the newest checkpoint of its run dir.

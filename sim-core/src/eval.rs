@@ -272,6 +272,12 @@ pub struct ArmRateConfig {
     /// The share of [`Relabel`] commands drawn from the whole workspace (the rest near the end
     /// effector).
     pub far_relabels: f64,
+    /// Which commands the expert is trusted on ([`Relabel::trusted`]): those whose arm-only
+    /// IK goal ends within this position [m] and orientation [rad] of the command. `None`
+    /// trusts every command. An arm-only expert cannot meet a command its arm cannot reach;
+    /// imitated there, it teaches a policy to stop using its trunk (docs/RESULTS.md,
+    /// session 14).
+    pub trust_within: Option<(f64, f64)>,
 }
 
 impl Default for ArmRateConfig {
@@ -284,6 +290,7 @@ impl Default for ArmRateConfig {
             near_rot: 1.5,
             max_rate: 1.8,
             far_relabels: 0.25,
+            trust_within: None,
         }
     }
 }
@@ -301,34 +308,45 @@ impl Default for ArmRateConfig {
 /// a baseline in either).
 pub struct ArmRate {
     config: ArmRateConfig,
-    /// Per env: the command and its IK goal (policy order).
-    goals: Vec<(Isometry3<f64>, Vec<f64>)>,
+    /// Per env: the command, its IK goal (policy order), and whether the expert is trusted on
+    /// it (see [`ArmRateConfig::trust_within`]).
+    goals: Vec<(Isometry3<f64>, Vec<f64>, bool)>,
 }
 
 impl ArmRate {
     pub fn new(num_envs: usize, config: ArmRateConfig) -> Self {
         Self {
             config,
-            goals: vec![(Isometry3::identity(), Vec::new()); num_envs],
+            goals: vec![(Isometry3::identity(), Vec::new(), true); num_envs],
         }
     }
 
     /// The IK goal (policy order) for `target` (env-world frame) from env `i`'s state: the arm
-    /// solved from its default pose, the legs as they stand.
-    fn goal_for(&self, env: &PoseTrackingEnv, i: usize, target: &Isometry3<f64>) -> Vec<f64> {
+    /// solved from its default pose, the legs as they stand; and whether the expert is trusted
+    /// on `target` (the goal's residual within [`ArmRateConfig::trust_within`]).
+    fn goal_for(
+        &self,
+        env: &PoseTrackingEnv,
+        i: usize,
+        target: &Isometry3<f64>,
+    ) -> (Vec<f64>, bool) {
         let robot = &env.shared.robot;
         let arm_start = robot.group("arm").start;
         let s = env.sim(i).state();
         let base = Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
         let mut goal = robot.default_positions();
         goal[..arm_start].copy_from_slice(&s.q[..arm_start]);
-        ik::solve(
+        let (pos, rot) = ik::solve(
             robot,
             &(base.inverse() * target),
             &mut goal,
             &self.config.arm,
         );
-        goal
+        let trusted = self
+            .config
+            .trust_within
+            .is_none_or(|(p, r)| pos <= p && rot <= r);
+        (goal, trusted)
     }
 
     /// Env `i`'s action toward `target` (env-world frame) from the state at hand, given the
@@ -406,10 +424,10 @@ impl Controller for ArmRate {
             .par_iter_mut()
             .zip(actions.par_chunks_mut(nj))
             .enumerate()
-            .for_each(|(i, ((target, goal), a))| {
+            .for_each(|(i, ((target, goal, trusted), a))| {
                 if *target != env.target(i) || goal.is_empty() {
                     *target = env.target(i);
-                    *goal = this.goal_for(env, i, target);
+                    (*goal, *trusted) = this.goal_for(env, i, target);
                 }
                 this.action(env, i, target, Some(goal), a);
             });
@@ -435,16 +453,27 @@ pub trait Relabel: Controller {
     ) -> Option<Isometry3<f64>> {
         None
     }
+
+    /// Whether the label the last [`Controller::act`] wrote for env `i` may be imitated:
+    /// `false` where the expert cannot meet env `i`'s command itself (the default trusts
+    /// every command).
+    fn trusted(&self, _i: usize) -> bool {
+        true
+    }
 }
 
 /// A goal-steering expert's label depends on the goal it solved for its own command.
 impl<C: Controller> Relabel for TowardGoal<C> {}
 
 impl Relabel for ArmRate {
+    fn trusted(&self, i: usize) -> bool {
+        self.goals.get(i).is_none_or(|g| g.2)
+    }
+
     /// A share `far_relabels` of commands drawn from the workspace as the evaluation draws them
-    /// (their goal solved, the far law's labels), the rest within the near zone (the local law
-    /// alone), position and angle offsets uniform in magnitude so small errors, where precision
-    /// is won, are common.
+    /// (their goal solved, the far law's labels; none for a drawn command the expert is not
+    /// trusted on), the rest within the near zone (the local law alone), position and angle
+    /// offsets uniform in magnitude so small errors, where precision is won, are common.
     fn relabel(
         &self,
         env: &PoseTrackingEnv,
@@ -459,7 +488,10 @@ impl Relabel for ArmRate {
             let base = Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
             let target = crate::task::commands::heading_frame(&base)
                 * draw_command(&env.shared.workspace, &env.shared.config.commands, rng);
-            let goal = self.goal_for(env, i, &target);
+            let (goal, trusted) = self.goal_for(env, i, &target);
+            if !trusted {
+                return None;
+            }
             self.action(env, i, &target, Some(&goal), label);
             env.observe_other_target(i, &target, obs);
             return Some(target);

@@ -764,3 +764,32 @@ fn arm_rate_relabels_consistently_with_the_env() {
         );
     }
 }
+
+/// `ArmRateConfig::trust_within`: the expert is trusted on a command its arm IK goal meets
+/// (here the end effector's own pose) and not on one 3 m away; without the bound, on both.
+#[test]
+fn arm_rate_trusts_only_commands_its_arm_reaches() {
+    use sim_core::eval::{ArmRate, ArmRateConfig, Controller, Relabel};
+    let mut env = make_env(&[TerrainKind::Flat], quiet_task(), 2);
+    let ad = env.action_dim();
+    let here = env.sim(0).state().ee_pose;
+    env.set_target(0, here);
+    let mut far = env.sim(1).state().ee_pose;
+    far.translation.vector.x += 3.0;
+    env.set_target(1, far);
+    let mut actions = vec![0f32; 2 * ad];
+    let bounded = ArmRateConfig {
+        trust_within: Some((0.02, 0.2)),
+        ..ArmRateConfig::default()
+    };
+    let mut expert = ArmRate::new(2, bounded);
+    expert.act(&env, &mut actions);
+    assert!(
+        expert.trusted(0),
+        "the end effector's own pose is out of reach"
+    );
+    assert!(!expert.trusted(1), "a command 3 m away is trusted");
+    let mut open = ArmRate::new(2, ArmRateConfig::default());
+    open.act(&env, &mut actions);
+    assert!(open.trusted(0) && open.trusted(1));
+}

@@ -9,7 +9,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
 
-use anyhow::{anyhow, Context, Result};
+use anyhow::{anyhow, bail, Context, Result};
 use clap::{Parser, Subcommand};
 use learner::checkpoint::CheckpointManager;
 use learner::cluster::{robot_info, LearnerNode, Mode, RunConfig};
@@ -128,6 +128,14 @@ enum Cmd {
         /// D of --near-weight [m].
         #[arg(long, default_value_t = 0.15)]
         near_distance: f64,
+        /// Trust the arm-rate expert only on commands its own arm IK goal meets within this
+        /// position [m] (and --trust-rot); on the others the policy's own action is the label,
+        /// so what PPO taught it there (the trunk's part) is kept. Default: trust every command.
+        #[arg(long)]
+        trust_pos: Option<f64>,
+        /// The orientation bound of --trust-pos [deg].
+        #[arg(long, default_value_t = 180.0)]
+        trust_rot: f64,
     },
     /// Export the newest valid checkpoint of a run as a deployment bundle.
     Export {
@@ -269,7 +277,16 @@ fn pretrain(
     envs: usize,
     imitation: &learner::imitation::ImitationConfig,
     init: Option<&Path>,
+    trust: Option<(f64, f64)>,
 ) -> Result<()> {
+    if let Some((p, r)) = trust {
+        if !(p.is_finite() && p > 0.0 && r.is_finite() && r > 0.0) {
+            bail!("--trust-pos and --trust-rot must be finite and > 0, got {p} m and {r} deg");
+        }
+        if !matches!(expert, Expert::ArmRate) {
+            bail!("--trust-pos needs --expert arm-rate (the only expert that reports its reach)");
+        }
+    }
     let run_dir = &config.cluster.run_dir;
     let mgr = CheckpointManager::new(run_dir.join("checkpoints"), config.train.runner.keep_last)?;
     if !mgr.list()?.is_empty() {
@@ -332,7 +349,13 @@ fn pretrain(
         ),
         Expert::Arm => (Box::new(TowardGoal(ArmIk::new(envs))), "arm IK"),
         Expert::ArmRate => (
-            Box::new(ArmRate::new(envs, ArmRateConfig::default())),
+            Box::new(ArmRate::new(
+                envs,
+                ArmRateConfig {
+                    trust_within: trust.map(|(p, r)| (p, r.to_radians())),
+                    ..ArmRateConfig::default()
+                },
+            )),
             "resolved-rate arm",
         ),
     };
@@ -348,7 +371,7 @@ fn pretrain(
         |r| {
             eprintln!(
                 "round {} (expert share {:.2}): {} samples, MSE on new states {:.4} \
-                 ({:.0}% near: {:.4}) -> {:.4} on all; \
+                 ({:.0}% near: {:.4}; {:.0}% self-labelled) -> {:.4} on all; \
                  {} commands {:.1} cm / {:.1} deg, {}/{} episodes failed, {:.0} s",
                 r.round,
                 r.expert_fraction,
@@ -356,6 +379,7 @@ fn pretrain(
                 r.mse_new_states,
                 100.0 * r.near_fraction,
                 r.mse_near_new_states,
+                100.0 * r.self_labelled_fraction,
                 r.mse_after,
                 r.commands,
                 r.pos_error_cm,
@@ -458,6 +482,8 @@ fn main() -> Result<()> {
             expert_share,
             near_weight,
             near_distance,
+            trust_pos,
+            trust_rot,
         } => {
             let config = load_config(&run)?;
             let imitation = learner::imitation::ImitationConfig {
@@ -473,7 +499,8 @@ fn main() -> Result<()> {
                 seed: config.train.seed,
                 ..Default::default()
             };
-            pretrain(&config, expert, envs, &imitation, init.as_deref())
+            let trust = trust_pos.map(|p| (p, trust_rot));
+            pretrain(&config, expert, envs, &imitation, init.as_deref(), trust)
         }
         Cmd::Export { run, out } => {
             let config = load_config(&run)?;
