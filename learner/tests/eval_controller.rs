@@ -6,9 +6,10 @@ use std::path::{Path, PathBuf};
 
 use learner::cluster::RunConfig;
 use learner::eval::PolicyController;
-use learner::{ActorCritic, ModelDims};
 use sim_core::eval::Controller;
 use tch::{Kind, Tensor};
+
+mod common;
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -30,17 +31,7 @@ fn runtime_controller_matches_libtorch_on_task_observations() {
     for normalise in [false, true] {
         let mut model_config = config.train.model.clone();
         model_config.actor_obs_normalization = normalise;
-        let mut model = ActorCritic::new(
-            &model_config,
-            ModelDims {
-                obs_dim: od,
-                critic_obs_dim: env.critic_obs_dim(),
-                action_dim: ad,
-            },
-            tch::Device::Cpu,
-            9,
-        )
-        .unwrap();
+        let mut model = common::model_for(&model_config, &env, 9);
         let obs = Tensor::from_slice(env.observations()).view([n as i64, od as i64]);
         if let Some(norm) = model.policy.obs_norm.as_mut() {
             // Statistics far from (0, 1), so the normaliser is really exercised.

@@ -7,10 +7,11 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+mod common;
+
 use learner::checkpoint::CheckpointManager;
 use learner::cluster::RunConfig;
 use learner::imitation::{imitate, ImitationConfig};
-use learner::{ActorCritic, ModelDims};
 use sim_core::eval::{Controller, Relabel};
 use sim_core::task::PoseTrackingEnv;
 
@@ -57,17 +58,7 @@ fn dagger_fits_the_policy_to_the_expert_on_its_own_states() {
     let assets = config.sim.assets().unwrap();
     let mut env = config.sim.make_env(&assets, 8, 3).unwrap();
     let (od, ad) = (env.obs_dim(), env.action_dim());
-    let model = ActorCritic::new(
-        &config.train.model,
-        ModelDims {
-            obs_dim: od,
-            critic_obs_dim: env.critic_obs_dim(),
-            action_dim: ad,
-        },
-        tch::Device::Cpu,
-        3,
-    )
-    .unwrap();
+    let model = common::model_for(&config.train.model, &env, 3);
     let w = (0..od * ad)
         .map(|k| ((k * 7919 % 101) as f32 / 101.0 - 0.5) * 0.6)
         .collect();
@@ -146,17 +137,7 @@ fn an_untrusted_expert_leaves_the_policy_to_itself() {
     let n = 8;
     let mut env = config.sim.make_env(&assets, n, 5).unwrap();
     let (od, ad) = (env.obs_dim(), env.action_dim());
-    let model = ActorCritic::new(
-        &config.train.model,
-        ModelDims {
-            obs_dim: od,
-            critic_obs_dim: env.critic_obs_dim(),
-            action_dim: ad,
-        },
-        tch::Device::Cpu,
-        5,
-    )
-    .unwrap();
+    let model = common::model_for(&config.train.model, &env, 5);
     let probe = tch::Tensor::from_slice(env.observations()).view([n as i64, od as i64]);
     let before = model.policy.act_inference(&probe);
     let w: Vec<f32> = (0..od * ad)

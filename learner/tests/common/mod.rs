@@ -53,3 +53,22 @@ pub fn write_f32(path: &Path, v: &[f32]) {
     let bytes: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
     std::fs::write(path, bytes).unwrap();
 }
+
+/// A CPU actor-critic sized for `env`'s observations and actions.
+pub fn model_for(
+    config: &learner::ModelConfig,
+    env: &sim_core::task::PoseTrackingEnv,
+    seed: u64,
+) -> learner::ActorCritic {
+    learner::ActorCritic::new(
+        config,
+        learner::ModelDims {
+            obs_dim: env.obs_dim(),
+            critic_obs_dim: env.critic_obs_dim(),
+            action_dim: env.action_dim(),
+        },
+        tch::Device::Cpu,
+        seed,
+    )
+    .unwrap()
+}
