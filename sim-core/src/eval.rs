@@ -308,16 +308,32 @@ impl Default for ArmRateConfig {
 /// a baseline in either).
 pub struct ArmRate {
     config: ArmRateConfig,
-    /// Per env: the command, its IK goal (policy order), and whether the expert is trusted on
-    /// it (see [`ArmRateConfig::trust_within`]).
-    goals: Vec<(Isometry3<f64>, Vec<f64>, bool)>,
+    /// Per env: its command's goal.
+    goals: Vec<Goal>,
+}
+
+/// An [`ArmRate`] env's command and what was solved for it.
+#[derive(Clone)]
+struct Goal {
+    target: Isometry3<f64>,
+    /// The IK goal (policy order); empty until the first command.
+    joints: Vec<f64>,
+    /// See [`ArmRateConfig::trust_within`].
+    trusted: bool,
 }
 
 impl ArmRate {
     pub fn new(num_envs: usize, config: ArmRateConfig) -> Self {
         Self {
             config,
-            goals: vec![(Isometry3::identity(), Vec::new(), true); num_envs],
+            goals: vec![
+                Goal {
+                    target: Isometry3::identity(),
+                    joints: Vec::new(),
+                    trusted: true,
+                };
+                num_envs
+            ],
         }
     }
 
@@ -424,12 +440,12 @@ impl Controller for ArmRate {
             .par_iter_mut()
             .zip(actions.par_chunks_mut(nj))
             .enumerate()
-            .for_each(|(i, ((target, goal, trusted), a))| {
-                if *target != env.target(i) || goal.is_empty() {
-                    *target = env.target(i);
-                    (*goal, *trusted) = this.goal_for(env, i, target);
+            .for_each(|(i, (g, a))| {
+                if g.target != env.target(i) || g.joints.is_empty() {
+                    g.target = env.target(i);
+                    (g.joints, g.trusted) = this.goal_for(env, i, &g.target);
                 }
-                this.action(env, i, target, Some(goal), a);
+                this.action(env, i, &g.target, Some(&g.joints), a);
             });
         self.goals = goals;
     }
@@ -467,7 +483,7 @@ impl<C: Controller> Relabel for TowardGoal<C> {}
 
 impl Relabel for ArmRate {
     fn trusted(&self, i: usize) -> bool {
-        self.goals.get(i).is_none_or(|g| g.2)
+        self.goals.get(i).is_none_or(|g| g.trusted)
     }
 
     /// A share `far_relabels` of commands drawn from the workspace as the evaluation draws them

@@ -134,7 +134,7 @@ enum Cmd {
         #[arg(long)]
         trust_pos: Option<f64>,
         /// The orientation bound of --trust-pos [deg].
-        #[arg(long, default_value_t = 180.0)]
+        #[arg(long, default_value_t = 180.0, requires = "trust_pos")]
         trust_rot: f64,
     },
     /// Export the newest valid checkpoint of a run as a deployment bundle.
