@@ -487,9 +487,10 @@ impl Relabel for ArmRate {
     }
 
     /// A share `far_relabels` of commands drawn from the workspace as the evaluation draws them
-    /// (their goal solved, the far law's labels; none for a drawn command the expert is not
-    /// trusted on), the rest within the near zone (the local law alone), position and angle
-    /// offsets uniform in magnitude so small errors, where precision is won, are common.
+    /// (their goal solved, the far law's labels), the rest within the near zone (the local law
+    /// alone), position and angle offsets uniform in magnitude so small errors, where precision
+    /// is won, are common. Either kind yields no label for a drawn command the expert is not
+    /// trusted on ([`ArmRateConfig::trust_within`]).
     fn relabel(
         &self,
         env: &PoseTrackingEnv,
@@ -530,6 +531,13 @@ impl Relabel for ArmRate {
                 axis * rng.random_range(0.0..self.config.near_rot),
             ) * ee.rotation,
         );
+        // The near zone reaches 0.5 m past the end effector, often beyond the arm's reach:
+        // held to the same rule as the env's own command, so the local law's arm-only labels
+        // do not teach the policy to leave its trunk still where the arm alone cannot meet
+        // the command (docs/RESULTS.md, session 15).
+        if self.config.trust_within.is_some() && !self.goal_for(env, i, &target).1 {
+            return None;
+        }
         if !self.action(env, i, &target, None, label) {
             return None;
         }

@@ -1,6 +1,7 @@
 //! The simulator step allocates nothing in steady state: a counting global allocator around
 //! control steps of ALMA swinging its arm on flat ground (rapier patch 4 removed the last five
-//! allocations per physics step; see `third_party/rapier3d/PATCHES.md`). One test in its own
+//! allocations per physics step, patch 6 the first semi-implicit step's; see
+//! `third_party/rapier3d/PATCHES.md`). One test in its own
 //! binary, so no other test's allocations are counted. `cargo test --release -p sim-core --test
 //! allocations` checks the release build, where nothing at all may allocate.
 
@@ -18,39 +19,76 @@ fn a_steady_physics_step_allocates_nothing() {
     let robot = load_robot("builtin:alma").unwrap();
     let config = PhysicsConfig::default();
     let physics_per_control = config.decimation;
-    let mut sim = RobotSim::new(
-        &robot,
-        &flat_tile(8.0),
-        config,
-        Isometry3::translation(0.0, 0.0, robot.config.init_height),
-    );
+    let new_sim = || {
+        RobotSim::new(
+            &robot,
+            &flat_tile(8.0),
+            config.clone(),
+            Isometry3::translation(0.0, 0.0, robot.config.init_height),
+        )
+    };
+    // Settled on the ground first, then started again from that stance at rest, so the
+    // standing warm-up below has no landing (fast enough for semi-implicit forces) in it.
+    let mut sim = new_sim();
+    for _ in 0..100 {
+        assert!(!sim.step().failed, "the robot fell while landing");
+    }
+    let s = sim.state().clone();
+    let stance = Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
+    let mut sim = new_sim();
+    sim.reset(&stance, &s.q, &vec![0.0; s.q.len()]);
     let q0 = robot.default_positions();
     let arm = robot.group("arm");
     let mut targets = q0.clone();
-    let mut swing = |sim: &mut RobotSim, s: usize| {
+    let mut control = |sim: &mut RobotSim, s: usize, swing: bool| {
         let phase = s as f64 * 0.02 * std::f64::consts::TAU * 0.5;
         for j in arm.clone() {
-            targets[j] = q0[j] + 0.5 * (phase + j as f64).sin();
+            targets[j] = q0[j]
+                + if swing {
+                    0.5 * (phase + j as f64).sin()
+                } else {
+                    0.0
+                };
         }
         sim.set_targets(&targets);
         assert!(!sim.step().failed, "the robot fell or the physics failed");
     };
-    // Warm-up: contacts made, every buffer at its working size.
+    let count = |sim: &mut RobotSim, control: &mut dyn FnMut(&mut RobotSim, usize, bool), steps| {
+        let before = counting_alloc::allocations();
+        for s in steps {
+            control(sim, s, true);
+        }
+        counting_alloc::allocations() - before
+    };
+    // Warm-up standing: contacts made, and every step with explicit velocity-product forces
+    // (`CoriolisMode::Adaptive` while the robot barely moves).
     for s in 0..100 {
-        swing(&mut sim, s);
+        control(&mut sim, s, false);
     }
+    // The swing's first steps switch to semi-implicit forces, whose buffers must already be
+    // sized: rapier patch 6 (without it, 21 allocations here in release).
     let steps = 100;
-    let before = counting_alloc::allocations();
-    for s in 100..100 + steps {
-        swing(&mut sim, s);
-    }
-    let n = counting_alloc::allocations() - before;
     let physics_steps = steps * physics_per_control;
     // With debug assertions (the test profile) rapier's own shadow validators of its contact
     // graph run every step, and three of their copies allocate (`maintain_solver_contact_graph`:
     // `debug_validate_body_qualify_info` clones its table, and two more like it). Before patch 4
     // the test profile made eight per step, release five.
     let allowed = if cfg!(debug_assertions) { 3 } else { 0 };
+    let (total, explicit) = sim.coriolis_steps();
+    assert_eq!(explicit, total, "a standing warm-up step was semi-implicit");
+    let first = count(&mut sim, &mut control, 0..steps);
+    let (total, explicit) = sim.coriolis_steps();
+    assert!(
+        explicit < total,
+        "the swing never switched to semi-implicit forces"
+    );
+    assert!(
+        first <= allowed * physics_steps,
+        "{first} heap allocations in the first {physics_steps} physics steps of the swing \
+         (allowed {allowed} per step)"
+    );
+    // Steady swinging: nothing beyond the budget at all.
+    let n = count(&mut sim, &mut control, steps..2 * steps);
     assert!(
         n <= allowed * physics_steps,
         "{n} heap allocations in {physics_steps} physics steps (allowed {allowed} per step)"

@@ -793,3 +793,66 @@ fn arm_rate_trusts_only_commands_its_arm_reaches() {
     open.act(&env, &mut actions);
     assert!(open.trusted(0) && open.trusted(1));
 }
+
+/// With `trust_within` the near relabels obey the same rule as the env's own command: a
+/// command drawn around the end effector comes back only if the arm's IK goal meets it within
+/// the bound; without the bound every near draw is labelled.
+#[test]
+fn arm_rate_relabels_near_commands_only_within_its_reach() {
+    use sim_core::eval::{ArmRate, ArmRateConfig, Controller, Relabel};
+    let mut env = make_env(&[TerrainKind::Flat], quiet_task(), 1);
+    let (od, ad) = (env.obs_dim(), env.action_dim());
+    let bound = (0.02, 0.2);
+    let near_only = |trust_within| ArmRateConfig {
+        far_relabels: 0.0,
+        trust_within,
+        ..ArmRateConfig::default()
+    };
+    let mut actions = vec![0f32; ad];
+    let mut bounded = ArmRate::new(1, near_only(Some(bound)));
+    let mut open = ArmRate::new(1, near_only(None));
+    bounded.act(&env, &mut actions);
+    open.act(&env, &mut actions);
+    let robot = env.shared.robot.clone();
+    let arm_start = robot.group("arm").start;
+    let s = env.sim(0).state().clone();
+    let base = Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
+    let obs = env.observations()[..od].to_vec();
+    let (mut row, mut label) = (obs.clone(), vec![0f32; ad]);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let draws = 60;
+    let mut kept = 0;
+    for _ in 0..draws {
+        row.copy_from_slice(&obs);
+        let Some(target) = bounded.relabel(&env, 0, &mut rng, &mut row, &mut label) else {
+            continue;
+        };
+        kept += 1;
+        let mut goal = robot.default_positions();
+        goal[..arm_start].copy_from_slice(&s.q[..arm_start]);
+        let (pos, rot) = ik::solve(
+            &robot,
+            &(base.inverse() * target),
+            &mut goal,
+            &Default::default(),
+        );
+        assert!(
+            pos <= bound.0 && rot <= bound.1,
+            "a near relabel its arm misses by {pos:.3} m / {rot:.3} rad was kept"
+        );
+    }
+    assert!(kept > 0, "no near relabel within reach in {draws} draws");
+    assert!(
+        kept < draws,
+        "every near relabel kept: the bound was not applied"
+    );
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    for _ in 0..draws {
+        row.copy_from_slice(&obs);
+        assert!(
+            open.relabel(&env, 0, &mut rng, &mut row, &mut label)
+                .is_some(),
+            "a near relabel without a bound was refused"
+        );
+    }
+}
