@@ -800,7 +800,7 @@ fn arm_rate_trusts_only_commands_its_arm_reaches() {
 #[test]
 fn arm_rate_relabels_near_commands_only_within_its_reach() {
     use sim_core::eval::{ArmRate, ArmRateConfig, Controller, Relabel};
-    let mut env = make_env(&[TerrainKind::Flat], quiet_task(), 1);
+    let env = make_env(&[TerrainKind::Flat], quiet_task(), 1);
     let (od, ad) = (env.obs_dim(), env.action_dim());
     let bound = (0.02, 0.2);
     let near_only = |trust_within| ArmRateConfig {
