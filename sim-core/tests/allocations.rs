@@ -40,30 +40,26 @@ fn a_steady_physics_step_allocates_nothing() {
     let q0 = robot.default_positions();
     let arm = robot.group("arm");
     let mut targets = q0.clone();
-    let mut control = |sim: &mut RobotSim, s: usize, swing: bool| {
+    // The arm's targets swing with `amplitude` [rad] (0: held at the stance).
+    let mut control = |sim: &mut RobotSim, s: usize, amplitude: f64| {
         let phase = s as f64 * 0.02 * std::f64::consts::TAU * 0.5;
         for j in arm.clone() {
-            targets[j] = q0[j]
-                + if swing {
-                    0.5 * (phase + j as f64).sin()
-                } else {
-                    0.0
-                };
+            targets[j] = q0[j] + amplitude * (phase + j as f64).sin();
         }
         sim.set_targets(&targets);
         assert!(!sim.step().failed, "the robot fell or the physics failed");
     };
-    let count = |sim: &mut RobotSim, control: &mut dyn FnMut(&mut RobotSim, usize, bool), steps| {
+    let count = |sim: &mut RobotSim, control: &mut dyn FnMut(&mut RobotSim, usize, f64), steps| {
         let before = counting_alloc::allocations();
         for s in steps {
-            control(sim, s, true);
+            control(sim, s, 0.5);
         }
         counting_alloc::allocations() - before
     };
     // Warm-up standing: contacts made, and every step with explicit velocity-product forces
     // (`CoriolisMode::Adaptive` while the robot barely moves).
     for s in 0..100 {
-        control(&mut sim, s, false);
+        control(&mut sim, s, 0.0);
     }
     // The swing's first steps switch to semi-implicit forces, whose buffers must already be
     // sized: rapier patch 6 (without it, 21 allocations here in release).
