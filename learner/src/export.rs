@@ -91,6 +91,17 @@ pub struct Manifest {
 }
 
 impl RobotInfo {
+    /// `extra.target_max_rate` as one bound per joint [rad/s]: the manifest holds one number
+    /// for every joint or an array of one per joint. None where it is absent or malformed
+    /// (position actions).
+    pub fn target_max_rates(&self) -> Option<Vec<f64>> {
+        let n = self.joint_names.len();
+        match self.extra.get("target_max_rate")? {
+            serde_json::Value::Array(v) if v.len() == n => v.iter().map(|r| r.as_f64()).collect(),
+            v => v.as_f64().map(|r| vec![r; n]),
+        }
+    }
+
     /// Checks the robot fields against the policy's dimensions.
     pub fn validate(&self, obs_dim: usize, action_dim: usize) -> Result<()> {
         let e = |m: String| Err(Error::Export(m));

@@ -44,8 +44,12 @@ fn fake_run(dir: &Path) -> RunConfig {
         .save(&ckpt)
         .unwrap();
     std::fs::write(dir.join("config.toml"), config.to_toml()).unwrap();
-    learner::export::export_checkpoint(&ckpt, &robot_info(&config, &robot), &dir.join("export"))
-        .unwrap();
+    learner::export::export_checkpoint(
+        &ckpt,
+        &robot_info(&config, &robot).unwrap(),
+        &dir.join("export"),
+    )
+    .unwrap();
     let mut w = wbc_metrics::EventWriter::create(&dir.join("tb")).unwrap();
     for i in 1..=5i64 {
         w.add_scalars(
@@ -314,4 +318,28 @@ fn wbc_eval_refuses_bad_inputs_clearly() {
         "{err}"
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The manifest's `extra.target_max_rate`: one number where every joint shares the bound, one
+/// per joint where a group has its own; `RobotInfo::target_max_rates` reads both back. A group
+/// the robot lacks is an error, not a bundle without its rates.
+#[test]
+fn manifest_rates_follow_the_config_groups() {
+    let load = |name: &str| RunConfig::from_file(&root().join("configs").join(name)).unwrap();
+    let train = load("train.toml");
+    let (_, robot) = dims_of(&train).unwrap();
+    let info = robot_info(&train, &robot).unwrap();
+    assert_eq!(info.extra["target_max_rate"], serde_json::json!(1.8));
+    assert_eq!(info.target_max_rates(), Some(vec![1.8; 18]));
+    let info = robot_info(&load("finetune/fast_arm.toml"), &robot).unwrap();
+    let want: Vec<f64> = (0..18).map(|j| if j < 12 { 1.8 } else { 3.0 }).collect();
+    assert_eq!(info.extra["target_max_rate"], serde_json::json!(want));
+    assert_eq!(info.target_max_rates(), Some(want));
+    let mut bad = train.clone();
+    bad.sim.task.action_mode = sim_core::task::config::ActionMode::TargetVelocity {
+        max_rate: 1.8,
+        group_max_rate: [("tail".to_string(), 3.0)].into(),
+    };
+    let e = robot_info(&bad, &robot).unwrap_err();
+    assert!(e.contains("tail"), "{e}");
 }

@@ -205,7 +205,7 @@ impl Controller for WholeBodyIk {
         let config = &self.config;
         // In a target-velocity env the outputs are goals (see [`TowardGoal`]), which the env
         // approaches at its own bounded rate.
-        let max_step = match env.shared.config.action_mode.max_rate() {
+        let max_step = match env.max_rates() {
             Some(_) => f64::INFINITY,
             None => config.max_rate * env.control_dt(),
         };
@@ -380,8 +380,7 @@ impl ArmRate {
         let robot = &env.shared.robot;
         let q0 = robot.default_positions();
         let c = &env.shared.config;
-        let env_rate = c.action_mode.max_rate();
-        let max_rate = env_rate.unwrap_or(config.max_rate);
+        let env_rates = env.max_rates();
         let arm = robot.group("arm");
         let s = env.sim(i).state();
         let t = env.joint_targets(i);
@@ -417,8 +416,9 @@ impl ArmRate {
             } else {
                 config.gain * (q0[j] - t[j])
             };
+            let max_rate = env_rates.map_or(config.max_rate, |r| r[j]);
             let r = rate.clamp(-max_rate, max_rate);
-            a[j] = match env_rate {
+            a[j] = match env_rates {
                 Some(_) => (r / max_rate) as f32,
                 None => {
                     let (lo, hi) = ik::joint_limits(robot, j);
@@ -556,15 +556,17 @@ impl<C: Controller> Controller for TowardGoal<C> {
     fn act(&mut self, env: &PoseTrackingEnv, actions: &mut [f32]) {
         self.0.act(env, actions);
         let c = &env.shared.config;
-        let Some(max_rate) = c.action_mode.max_rate() else {
+        let Some(rates) = env.max_rates() else {
             return;
         };
-        let m = max_rate * env.control_dt();
+        let dt = env.control_dt();
         let q0 = env.shared.robot.default_positions();
         for (i, a) in actions.chunks_mut(q0.len()).enumerate() {
-            for ((a, &t), &q0) in a.iter_mut().zip(env.joint_targets(i)).zip(&q0) {
-                let goal = q0 + c.action_scale * (*a as f64).clamp(-c.action_clip, c.action_clip);
-                *a = ((goal - t) / m).clamp(-1.0, 1.0) as f32;
+            let targets = env.joint_targets(i);
+            for (j, a) in a.iter_mut().enumerate() {
+                let goal =
+                    q0[j] + c.action_scale * (*a as f64).clamp(-c.action_clip, c.action_clip);
+                *a = ((goal - targets[j]) / (rates[j] * dt)).clamp(-1.0, 1.0) as f32;
             }
         }
     }

@@ -606,7 +606,7 @@ fn queued_commands_are_each_recorded_once_when_episodes_fail_on_a_boundary() {
 fn target_velocity_actions_integrate_within_the_joint_limits() {
     use sim_core::task::config::ActionMode;
     let c = TaskConfig {
-        action_mode: ActionMode::TargetVelocity { max_rate: 1.8 },
+        action_mode: ActionMode::target_velocity(1.8),
         ..quiet_task()
     };
     let mut env = make_env(&[TerrainKind::Flat], c.clone(), 1);
@@ -641,6 +641,42 @@ fn target_velocity_actions_integrate_within_the_joint_limits() {
     assert_eq!(env.joint_targets(0)[0], lo);
 }
 
+/// A group's own bound replaces `max_rate` for its joints only; a group the robot lacks is
+/// refused, naming it.
+#[test]
+fn target_velocity_group_bounds_apply_to_their_joints() {
+    use sim_core::task::config::ActionMode;
+    let mode = |group: &str| ActionMode::TargetVelocity {
+        max_rate: 1.8,
+        group_max_rate: [(group.to_string(), 3.5)].into(),
+    };
+    let c = TaskConfig {
+        action_mode: mode("arm"),
+        ..quiet_task()
+    };
+    let mut env = make_env(&[TerrainKind::Flat], c.clone(), 1);
+    let arm = env.shared.robot.group("arm");
+    assert_eq!(arm, 12..18);
+    let q0 = env.shared.robot.default_positions();
+    let dt = env.control_dt();
+    env.step(&[0.5f32; 18]);
+    for (j, (&t, &q)) in env.joint_targets(0).iter().zip(&q0).enumerate() {
+        let rate = if arm.contains(&j) { 3.5 } else { 1.8 };
+        let want = (q + 0.5 * rate * dt).min(ik_upper(&env, j));
+        assert!((t - want).abs() < 1e-12, "joint {j}: {t} vs {want}");
+    }
+    assert_eq!(
+        env.max_rates().unwrap(),
+        [[1.8; 12].as_slice(), &[3.5; 6]].concat()
+    );
+    // `PoseTrackingEnv::new` resolves the bounds with this and returns its error.
+    let e = mode("tail").joint_max_rates(&env.shared.robot).unwrap_err();
+    assert!(
+        e.contains("group_max_rate.tail") && e.contains("arm"),
+        "{e}"
+    );
+}
+
 fn ik_upper(env: &PoseTrackingEnv, j: usize) -> f64 {
     sim_core::task::ik::joint_limits(&env.shared.robot, j).1
 }
@@ -660,7 +696,7 @@ fn rate_limited_arm_ik_tracks_alike_in_a_target_velocity_env() {
     let mut env = make_env(
         &[TerrainKind::Flat],
         TaskConfig {
-            action_mode: ActionMode::TargetVelocity { max_rate: 1.8 },
+            action_mode: ActionMode::target_velocity(1.8),
             ..c
         },
         8,
@@ -697,7 +733,7 @@ fn arm_rate_tracks_alike_in_both_action_modes() {
     let mut env = make_env(
         &[TerrainKind::Flat],
         TaskConfig {
-            action_mode: ActionMode::TargetVelocity { max_rate: 1.8 },
+            action_mode: ActionMode::target_velocity(1.8),
             ..c
         },
         8,
@@ -727,7 +763,7 @@ fn arm_rate_relabels_consistently_with_the_env() {
     use sim_core::eval::{ArmRate, ArmRateConfig, Controller, Relabel};
     use sim_core::task::config::ActionMode;
     let mut c = quiet_task();
-    c.action_mode = ActionMode::TargetVelocity { max_rate: 1.8 };
+    c.action_mode = ActionMode::target_velocity(1.8);
     let mut env = make_env(&[TerrainKind::Flat], c, 4);
     let (od, ad) = (env.obs_dim(), env.action_dim());
     let mut expert = ArmRate::new(4, ArmRateConfig::default());

@@ -43,9 +43,9 @@ pub struct Policy {
     /// Per joint (a single manifest value is broadcast).
     action_scale: Vec<f64>,
     action_clip: f64,
-    /// Target-velocity actions: the largest target change per step [rad]
+    /// Target-velocity actions: each joint's largest target change per step [rad]
     /// (`extra.target_max_rate / policy_rate_hz`) and the limits targets are kept within.
-    velocity: Option<(f64, Vec<(f64, f64)>)>,
+    velocity: Option<(Vec<f64>, Vec<(f64, f64)>)>,
     scratch: RefCell<Scratch>,
     obs: Vec<f32>,
     raw: Vec<f32>,
@@ -122,9 +122,10 @@ impl Policy {
             targets: manifest.default_joint_positions.clone(),
             action_scale,
             action_clip: checked.action_clip,
-            velocity: checked
-                .velocity
-                .map(|(rate, limits)| (rate / manifest.policy_rate_hz, limits)),
+            velocity: checked.velocity.map(|(rates, limits)| {
+                let steps = rates.iter().map(|r| r / manifest.policy_rate_hz).collect();
+                (steps, limits)
+            }),
             scratch,
             obs_spec,
             network,
@@ -237,8 +238,9 @@ impl Policy {
                 }
                 // As the training env: the output is the target's speed, a fraction of the
                 // bound; the next observation sees the applied target.
-                Some((m, limits)) => {
+                Some((steps, limits)) => {
                     let (lo, hi) = limits[i];
+                    let m = steps[i];
                     self.targets[i] = (self.targets[i] + m * a.clamp(-1.0, 1.0)).clamp(lo, hi);
                     self.action[i] = (self.targets[i] - q0) / scale;
                 }
@@ -296,13 +298,48 @@ struct Checked {
     activation: Activation,
     action_clip: f64,
     cube_side: f64,
-    velocity: Option<(f64, Vec<(f64, f64)>)>,
+    velocity: Option<(Vec<f64>, Vec<(f64, f64)>)>,
 }
 
 fn finite_all(field: &str, v: &[f64]) -> Result<(), LoadError> {
     match v.iter().position(|x| !x.is_finite()) {
         Some(i) => Err(invalid(field, format!("entry {i} is not finite"))),
         None => Ok(()),
+    }
+}
+
+/// `extra.target_max_rate` [rad/s]: one number for every joint, or an array of one per joint
+/// (a bound per joint group); each finite and > 0. Absent: position actions.
+fn target_rates(m: &Manifest, n: usize) -> Result<Option<Vec<f64>>, LoadError> {
+    const FIELD: &str = "extra.target_max_rate";
+    let rates = match m.extra.get("target_max_rate") {
+        None => return Ok(None),
+        Some(serde_json::Value::Array(v)) => {
+            if v.len() != n {
+                return Err(invalid(
+                    FIELD,
+                    format!(
+                        "must be one number or an array of {n}, has {} entries",
+                        v.len()
+                    ),
+                ));
+            }
+            v.iter()
+                .enumerate()
+                .map(|(i, r)| {
+                    r.as_f64()
+                        .ok_or_else(|| invalid(FIELD, format!("entry {i} is not a number: {r}")))
+                })
+                .collect::<Result<Vec<_>, _>>()?
+        }
+        Some(_) => vec![m.extra_f64("target_max_rate")?.unwrap_or_default(); n],
+    };
+    match rates.iter().find(|r| !(r.is_finite() && **r > 0.0)) {
+        Some(r) => Err(invalid(
+            FIELD,
+            format!("must be finite and > 0 [rad/s], got {r}"),
+        )),
+        None => Ok(Some(rates)),
     }
 }
 
@@ -470,15 +507,9 @@ fn check_manifest(m: &Manifest) -> Result<Checked, LoadError> {
         }
         None => 0.0,
     };
-    let velocity = match m.extra_f64("target_max_rate")? {
+    let velocity = match target_rates(m, n)? {
         None => None,
-        Some(r) if r.is_finite() && r > 0.0 => Some((r, position_limits(m, n)?)),
-        Some(r) => {
-            return Err(invalid(
-                "extra.target_max_rate",
-                format!("must be finite and > 0 [rad/s], got {r}"),
-            ))
-        }
+        Some(rates) => Some((rates, position_limits(m, n)?)),
     };
     Ok(Checked {
         layout,

@@ -139,11 +139,11 @@ fn env_and_policy(f: &Fixture, config: TaskConfig, name: &str) -> (PoseTrackingE
         action_scale: vec![config.action_scale],
         action_clip: config.action_clip,
         cube_side: config.cube_side,
-        velocity: config.action_mode.max_rate().map(|max_rate| {
+        velocity: env.max_rates().map(|rates| {
             let limits = (0..f.robot.num_joints())
                 .map(|i| sim_core::task::ik::joint_limits(&f.robot, i))
                 .collect();
-            (max_rate, limits)
+            (rates.to_vec(), limits)
         }),
         output_gain: 6.0,
         seed: 3,
@@ -261,14 +261,18 @@ fn observation_matches_training_index_by_index() {
     }
 }
 
-/// A target-velocity bundle: the runtime's targets must integrate the outputs exactly as the
-/// env's do (clipped to ±1, within the joint limits), and its observation (whose
-/// `prev_actions` is the applied target) must stay the env's index by index.
+/// A target-velocity bundle with a faster arm (one bound per joint in the manifest): the
+/// runtime's targets must integrate the outputs exactly as the env's do (clipped to ±1, within
+/// the joint limits), and its observation (whose `prev_actions` is the applied target) must
+/// stay the env's index by index.
 #[test]
 fn target_velocity_actions_match_training() {
     let f = fixture();
     let config = TaskConfig {
-        action_mode: ActionMode::TargetVelocity { max_rate: 1.8 },
+        action_mode: ActionMode::TargetVelocity {
+            max_rate: 1.8,
+            group_max_rate: [("arm".to_string(), 3.5)].into(),
+        },
         ..task_config(false)
     };
     let (mut env, mut policy) = env_and_policy(&f, config, "target-velocity");

@@ -375,6 +375,31 @@ fn invalid_robot_fields() {
             "extra.target_max_rate",
         ),
         (
+            "max-rate-array-short",
+            Box::new(|m| m["extra"]["target_max_rate"] = json!([1.8, 3.5])),
+            "extra.target_max_rate",
+        ),
+        (
+            "max-rate-array-zero",
+            Box::new(|m| {
+                let n = m["joint_names"].as_array().unwrap().len();
+                let mut r = vec![json!(1.8); n];
+                r[n - 1] = json!(0.0);
+                m["extra"]["target_max_rate"] = json!(r);
+            }),
+            "extra.target_max_rate",
+        ),
+        (
+            "max-rate-array-text",
+            Box::new(|m| {
+                let n = m["joint_names"].as_array().unwrap().len();
+                let mut r = vec![json!(1.8); n];
+                r[0] = json!("fast");
+                m["extra"]["target_max_rate"] = json!(r);
+            }),
+            "extra.target_max_rate",
+        ),
+        (
             "limits-missing",
             Box::new(|m| m["extra"]["target_max_rate"] = json!(1.8)),
             "extra.joint_position_limits",

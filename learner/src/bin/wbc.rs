@@ -182,7 +182,7 @@ fn export(config: &RunConfig, robot: &sim_core::robot::Robot, out: &Path) -> Res
             config.cluster.run_dir.display()
         )
     })?;
-    let info = robot_info(config, robot);
+    let info = robot_info(config, robot).map_err(|e| anyhow!("{e}"))?;
     learner::export::export_checkpoint(&ckpt, &info, out)?;
     eprintln!(
         "exported {} (iteration {}) to {}",

@@ -225,6 +225,14 @@ mod tests {
         write(&dir, "c.toml", "");
         let e = RunConfig::from_file(&u).unwrap_err();
         assert!(e.contains("u.toml") && e.contains("sead"), "{e}");
+        let r = write(
+            &dir,
+            "r.toml",
+            "[sim.task.action_mode]\nmode = \"target_velocity\"\nmax_rate = 1.8\n\
+             group_max_rate = { arm = 0.0 }\n",
+        );
+        let e = RunConfig::from_file(&r).unwrap_err();
+        assert!(e.contains("group_max_rate.arm"), "{e}");
     }
 
     /// Every shipped config loads, and each ablation (and fine-tune) differs from the training
@@ -240,7 +248,7 @@ mod tests {
             RunConfig::from_file(&root.join("ablations").join(name))
                 .unwrap_or_else(|e| panic!("{e}"))
         };
-        use sim_core::task::config::{CommandMode, TrackingKernel};
+        use sim_core::task::config::{ActionMode, CommandMode, TrackingKernel};
         let mut expect = train.clone();
         expect.sim.task.rewards.tracking_kernel = TrackingKernel::PositionOrientation;
         expect.sim.task.rewards.tracking.sigma = 0.15;
@@ -271,9 +279,31 @@ mod tests {
             RunConfig::from_file(&root.join("finetune/low_noise.toml")).unwrap(),
             expect
         );
+        let mut expect = train.clone();
+        let ActionMode::TargetVelocity { max_rate, .. } = train.sim.task.action_mode else {
+            panic!("train.toml uses target-velocity actions");
+        };
+        expect.sim.task.action_mode = ActionMode::target_velocity(3.0);
+        assert_eq!(
+            RunConfig::from_file(&root.join("finetune/fast_targets.toml")).unwrap(),
+            expect
+        );
+        expect.sim.task.action_mode = ActionMode::TargetVelocity {
+            max_rate,
+            group_max_rate: [("arm".to_string(), 3.0)].into(),
+        };
+        assert_eq!(
+            RunConfig::from_file(&root.join("finetune/fast_arm.toml")).unwrap(),
+            expect
+        );
+        expect.train.model.noise_std_override = Some(0.1);
+        assert_eq!(
+            RunConfig::from_file(&root.join("finetune/fast_arm_low_noise.toml")).unwrap(),
+            expect
+        );
         assert_eq!(
             std::fs::read_dir(root.join("finetune")).unwrap().count(),
-            2,
+            5,
             "a new fine-tune config needs its line here"
         );
     }

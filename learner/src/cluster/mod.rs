@@ -37,7 +37,7 @@ pub fn dims_of(config: &RunConfig) -> Result<(Dims, sim_core::robot::Robot), Str
 }
 
 /// The robot half of an exported policy's manifest: what a deployment must reproduce.
-pub fn robot_info(config: &RunConfig, robot: &sim_core::robot::Robot) -> RobotInfo {
+pub fn robot_info(config: &RunConfig, robot: &sim_core::robot::Robot) -> Result<RobotInfo, String> {
     let layout = ObsLayout::policy(&config.sim.task.observations, robot.num_joints());
     let name = |g: ObsGroup| {
         serde_json::to_value(g)
@@ -55,9 +55,14 @@ pub fn robot_info(config: &RunConfig, robot: &sim_core::robot::Robot) -> RobotIn
         "action_clip".into(),
         serde_json::json!(config.sim.task.action_clip),
     );
-    if let Some(max_rate) = config.sim.task.action_mode.max_rate() {
-        // The runtime integrates its targets: it needs the rate and the joint limits it clamps to.
-        extra.insert("target_max_rate".into(), serde_json::json!(max_rate));
+    if let Some(rates) = config.sim.task.action_mode.joint_max_rates(robot)? {
+        // The runtime integrates its targets: it needs the rates and the joint limits it
+        // clamps to. One number where every joint has the same bound (like action_scale).
+        let rate = match rates.iter().all(|&r| r == rates[0]) {
+            true => serde_json::json!(rates[0]),
+            false => serde_json::json!(rates),
+        };
+        extra.insert("target_max_rate".into(), rate);
         let limits: Vec<_> = (0..robot.num_joints())
             .map(|i| {
                 let (lo, hi) = sim_core::task::ik::joint_limits(robot, i);
@@ -75,7 +80,7 @@ pub fn robot_info(config: &RunConfig, robot: &sim_core::robot::Robot) -> RobotIn
             .map(|j| j.motor.effort_limit)
             .collect::<Vec<_>>()),
     );
-    RobotInfo {
+    Ok(RobotInfo {
         robot: robot.config.name.clone(),
         observation_layout: layout
             .groups
@@ -92,7 +97,7 @@ pub fn robot_info(config: &RunConfig, robot: &sim_core::robot::Robot) -> RobotIn
         damping: robot.joints.iter().map(|j| j.motor.kd).collect(),
         policy_rate_hz: 1.0 / control_dt,
         extra,
-    }
+    })
 }
 
 /// A running learner: the gRPC server on its own tokio runtime and the trainer on this thread.

@@ -119,9 +119,9 @@ struct Loaded {
     config: Option<PathBuf>,
     run_dir: Option<PathBuf>,
     /// The action mode the policy was trained with, where a bundle's manifest says it:
-    /// `Some(Some(rate))` for target-velocity actions, `Some(None)` for
+    /// `Some(Some(rates))` (one per joint) for target-velocity actions, `Some(None)` for
     /// position actions.
-    trained_max_rate: Option<Option<f64>>,
+    trained_max_rate: Option<Option<Vec<f64>>>,
 }
 
 fn load_bundle(dir: &Path) -> Result<Loaded> {
@@ -167,12 +167,7 @@ fn load_bundle(dir: &Path) -> Result<Loaded> {
             hidden_dims: Some(spec.hidden_dims),
             action_dim: Some(spec.action_dim),
         },
-        trained_max_rate: manifest.as_ref().map(|m| {
-            m.robot
-                .extra
-                .get("target_max_rate")
-                .and_then(|v| v.as_f64())
-        }),
+        trained_max_rate: manifest.as_ref().map(|m| m.robot.target_max_rates()),
         policy: Some(policy),
         config,
         run_dir: None,
@@ -316,13 +311,22 @@ pub fn run(args: Args) -> Result<()> {
         // Every model-based controller, in the report's column order.
         controllers.extend(ControllerKind::ALL.into_iter().filter(|c| !c.is_policy()));
     }
+    let robot = sim_core::setup::load_robot(&config.sim.robot).map_err(|e| anyhow!("{e}"))?;
     if let Some(trained) = loaded.trained_max_rate {
         // Outputs read in the wrong action mode are nonsense: every command would fail.
-        let config_rate = config.sim.task.action_mode.max_rate();
+        let config_rate = config
+            .sim
+            .task
+            .action_mode
+            .joint_max_rates(&robot)
+            .map_err(|e| anyhow!("{e}"))?;
         if trained != config_rate {
-            let say = |r: Option<f64>| match r {
+            let say = |r: Option<Vec<f64>>| match r {
                 None => "position actions".to_string(),
-                Some(r) => format!("target-velocity actions at {r} rad/s"),
+                Some(r) if r.iter().all(|&x| x == r[0]) => {
+                    format!("target-velocity actions at {} rad/s", r[0])
+                }
+                Some(r) => format!("target-velocity actions at {r:?} rad/s (per joint)"),
             };
             bail!(
                 "the policy was trained with {}, the run config ({config_from}) {}: pass the \
@@ -333,9 +337,7 @@ pub fn run(args: Args) -> Result<()> {
         }
     }
     if let Some(p) = &loaded.policy {
-        let nj = sim_core::setup::load_robot(&config.sim.robot)
-            .map_err(|e| anyhow!("{e}"))?
-            .num_joints();
+        let nj = robot.num_joints();
         let od = ObsLayout::policy(&config.sim.task.observations, nj).dim();
         if p.obs_dim() != od || p.action_dim() != nj {
             bail!(

@@ -1,7 +1,11 @@
 //! The pose-tracking task, declared as data: every number is a config value whose default is
 //! the paper's (Portela et al., ICRA 2025) or, where the paper is silent, Isaac Lab's.
 
+use std::collections::BTreeMap;
+
 use serde::{Deserialize, Serialize};
+
+use crate::robot::Robot;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -51,7 +55,7 @@ impl Default for TaskConfig {
 /// How an action becomes joint position targets. In both modes the `prev_actions` observation
 /// is the applied target in position-action units, `(q_target - q_default) / action_scale`, so
 /// a policy always sees where its targets are.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "mode", rename_all = "snake_case")]
 pub enum ActionMode {
     /// `q_target = q_default + action_scale · clip(a, ±action_clip)` (the paper, legged_gym).
@@ -62,20 +66,52 @@ pub enum ActionMode {
     /// goal, `(goal - q_target) / (max_rate · dt)`, is a local, smooth function of the state,
     /// where a position label of the goal is the global inverse-kinematics map (session 7: the
     /// policy MLP fitted that to 0.4 rad RMS after 4 passes, 0.2 rad after 50; docs/RESULTS.md).
-    TargetVelocity { max_rate: f64 },
+    TargetVelocity {
+        max_rate: f64,
+        /// Per joint group (the robot config's group names, e.g. `arm = 3.5`), a bound that
+        /// replaces `max_rate` for that group's joints. Session 15 found the policy late on
+        /// commands its arm alone reaches; a faster bound for every joint made the legs fall
+        /// six times as often.
+        #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+        group_max_rate: BTreeMap<String, f64>,
+    },
 }
 
 impl ActionMode {
+    /// Target-velocity mode with one bound for every joint.
+    pub fn target_velocity(max_rate: f64) -> Self {
+        ActionMode::TargetVelocity {
+            max_rate,
+            group_max_rate: BTreeMap::new(),
+        }
+    }
+
     pub fn is_position(&self) -> bool {
         *self == ActionMode::Position
     }
 
-    /// The targets' speed bound [rad/s] in target-velocity mode; none in position mode.
-    pub fn max_rate(&self) -> Option<f64> {
-        match *self {
-            ActionMode::Position => None,
-            ActionMode::TargetVelocity { max_rate } => Some(max_rate),
+    /// Each joint target's speed bound [rad/s], in the robot's actuated joint order, in
+    /// target-velocity mode; none in position mode. Errors on a group the robot lacks.
+    pub fn joint_max_rates(&self, robot: &Robot) -> Result<Option<Vec<f64>>, String> {
+        let ActionMode::TargetVelocity {
+            max_rate,
+            group_max_rate,
+        } = self
+        else {
+            return Ok(None);
+        };
+        let mut rates = vec![*max_rate; robot.joints.len()];
+        for (group, &rate) in group_max_rate {
+            let range = robot.group_ranges.get(group).ok_or_else(|| {
+                format!(
+                    "task.action_mode.group_max_rate.{group}: the robot has no joint group \
+                     `{group}` (it has {:?})",
+                    robot.group_ranges.keys().collect::<Vec<_>>()
+                )
+            })?;
+            rates[range.clone()].fill(rate);
         }
+        Ok(Some(rates))
     }
 }
 
@@ -327,11 +363,22 @@ impl TaskConfig {
                 return Err(format!("task.{name} must be finite and > 0, got {v}"));
             }
         }
-        if let Some(max_rate) = self.action_mode.max_rate() {
-            if !(max_rate.is_finite() && max_rate > 0.0) {
-                return Err(format!(
-                    "task.action_mode.max_rate must be finite and > 0 [rad/s], got {max_rate}"
-                ));
+        if let ActionMode::TargetVelocity {
+            max_rate,
+            group_max_rate,
+        } = &self.action_mode
+        {
+            let rates = std::iter::once(("max_rate".to_string(), *max_rate)).chain(
+                group_max_rate
+                    .iter()
+                    .map(|(g, &r)| (format!("group_max_rate.{g}"), r)),
+            );
+            for (name, rate) in rates {
+                if !(rate.is_finite() && rate > 0.0) {
+                    return Err(format!(
+                        "task.action_mode.{name} must be finite and > 0 [rad/s], got {rate}"
+                    ));
+                }
             }
         }
         if self.tracking_window > self.command_period {

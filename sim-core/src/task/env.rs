@@ -97,6 +97,8 @@ struct Derived {
     side: f64,
     default_q: Vec<f64>,
     limits: Vec<(f64, f64)>,
+    /// Target-velocity mode: each joint target's speed bound [rad/s].
+    max_rates: Option<Vec<f64>>,
     legs: std::ops::Range<usize>,
     ee: (usize, Isometry3<f64>),
 }
@@ -184,6 +186,7 @@ impl PoseTrackingEnv {
             limits: (0..robot.num_joints())
                 .map(|i| super::ik::joint_limits(&robot, i))
                 .collect(),
+            max_rates: config.action_mode.joint_max_rates(&robot)?,
             legs: robot.group("legs"),
             ee: (ee.body, ee.pose),
         };
@@ -291,6 +294,12 @@ impl PoseTrackingEnv {
     }
     pub fn control_dt(&self) -> f64 {
         self.shared.d.control_dt
+    }
+
+    /// Target-velocity mode: each joint target's speed bound [rad/s], in actuated joint
+    /// order; none in position mode.
+    pub fn max_rates(&self) -> Option<&[f64]> {
+        self.shared.d.max_rates.as_deref()
     }
     pub fn observations(&self) -> &[f32] {
         &self.obs
@@ -594,7 +603,6 @@ fn step_env(
     let c = &ctx.config;
     let mut bad_actions = 0;
     std::mem::swap(&mut task.prev_action, &mut task.action);
-    let max_step = c.action_mode.max_rate().map(|r| r * d.control_dt);
     for (i, &a) in action.iter().enumerate() {
         let a = if a.is_finite() {
             a as f64
@@ -602,16 +610,17 @@ fn step_env(
             bad_actions += 1;
             0.0
         };
-        match max_step {
+        match &d.max_rates {
             None => {
                 task.action[i] = a.clamp(-c.action_clip, c.action_clip);
                 task.applied[i] = task.action[i];
                 task.targets[i] = c.action_scale * task.action[i] + d.default_q[i];
             }
             // Within the limits, so a target pushed past one does not wind up beyond reach.
-            Some(m) => {
+            Some(rates) => {
                 task.action[i] = a.clamp(-1.0, 1.0);
                 let (lo, hi) = d.limits[i];
+                let m = rates[i] * d.control_dt;
                 task.targets[i] = (task.targets[i] + m * task.action[i]).clamp(lo, hi);
                 task.applied[i] = (task.targets[i] - d.default_q[i]) / c.action_scale;
             }

@@ -84,8 +84,9 @@ pub struct RandomBundle {
     pub action_scale: Vec<f64>,
     pub action_clip: f64,
     pub cube_side: f64,
-    /// Target-velocity bundles: `extra.target_max_rate` [rad/s] and `joint_position_limits`.
-    pub velocity: Option<(f64, Vec<(f64, f64)>)>,
+    /// Target-velocity bundles: `extra.target_max_rate` [rad/s] (one entry: written as a
+    /// number, for every joint) and `joint_position_limits`.
+    pub velocity: Option<(Vec<f64>, Vec<(f64, f64)>)>,
     /// Multiplies the last layer, to push outputs past the clip.
     pub output_gain: f32,
     pub seed: u64,
@@ -155,7 +156,10 @@ impl RandomBundle {
             json!({"action_clip": self.action_clip, "keypoint_cube_side": self.cube_side});
         if let Some((r, limits)) = &self.velocity {
             let f = |v: f64| v.is_finite().then_some(v);
-            extra["target_max_rate"] = json!(r);
+            extra["target_max_rate"] = match r.as_slice() {
+                [one] => json!(one),
+                all => json!(all),
+            };
             extra["joint_position_limits"] = json!(limits
                 .iter()
                 .map(|&(l, h)| json!([f(l), f(h)]))
