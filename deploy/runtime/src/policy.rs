@@ -45,7 +45,7 @@ pub struct Policy {
     action_clip: f64,
     /// Target-velocity actions: each joint's largest target change per step [rad]
     /// (`extra.target_max_rate / policy_rate_hz`) and the limits targets are kept within.
-    velocity: Option<(Vec<f64>, Vec<(f64, f64)>)>,
+    velocity: Option<PerJoint>,
     scratch: RefCell<Scratch>,
     obs: Vec<f32>,
     raw: Vec<f32>,
@@ -293,12 +293,16 @@ impl Policy {
     }
 }
 
+/// Target-velocity actions, per joint: a rate bound (rad/s in [`Checked`], rad per control
+/// step in [`Policy`]) and the `[lower, upper]` limits the targets stay within.
+type PerJoint = (Vec<f64>, Vec<(f64, f64)>);
+
 struct Checked {
     layout: Vec<(ObsGroup, usize)>,
     activation: Activation,
     action_clip: f64,
     cube_side: f64,
-    velocity: Option<(Vec<f64>, Vec<(f64, f64)>)>,
+    velocity: Option<PerJoint>,
 }
 
 fn finite_all(field: &str, v: &[f64]) -> Result<(), LoadError> {

@@ -73,6 +73,9 @@ pub fn edit_manifest(dir: &Path, edit: impl FnOnce(&mut Value)) {
     std::fs::write(&p, serde_json::to_string_pretty(&v).unwrap()).unwrap();
 }
 
+/// `[lower, upper]` per joint.
+pub type JointLimits = Vec<(f64, f64)>;
+
 /// A bundle with random weights, in the learner's format.
 pub struct RandomBundle {
     pub layout: Vec<(String, usize)>,
@@ -86,7 +89,7 @@ pub struct RandomBundle {
     pub cube_side: f64,
     /// Target-velocity bundles: `extra.target_max_rate` [rad/s] (one entry: written as a
     /// number, for every joint) and `joint_position_limits`.
-    pub velocity: Option<(Vec<f64>, Vec<(f64, f64)>)>,
+    pub velocity: Option<(Vec<f64>, JointLimits)>,
     /// Multiplies the last layer, to push outputs past the clip.
     pub output_gain: f32,
     pub seed: u64,
