@@ -68,10 +68,10 @@ pub enum ActionMode {
     /// policy MLP fitted that to 0.4 rad RMS after 4 passes, 0.2 rad after 50; docs/RESULTS.md).
     TargetVelocity {
         max_rate: f64,
-        /// Per joint group (the robot config's group names, e.g. `arm = 3.5`), a bound that
+        /// Per joint group (the robot config's group names, e.g. `arm = 3.0`), a bound that
         /// replaces `max_rate` for that group's joints. Session 15 found the policy late on
-        /// commands its arm alone reaches; a faster bound for every joint made the legs fall
-        /// six times as often.
+        /// commands its arm alone reaches; session 16 that a faster policy's falls grow with
+        /// the arm's bound and not the legs' (docs/RESULTS.md).
         #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
         group_max_rate: BTreeMap<String, f64>,
     },
