@@ -91,15 +91,11 @@ pub struct Manifest {
 }
 
 impl RobotInfo {
-    /// `extra.target_max_rate` as one bound per joint [rad/s]: the manifest holds one number
-    /// for every joint or an array of one per joint. None where it is absent or malformed
-    /// (position actions).
-    pub fn target_max_rates(&self) -> Option<Vec<f64>> {
-        let n = self.joint_names.len();
-        match self.extra.get("target_max_rate")? {
-            serde_json::Value::Array(v) if v.len() == n => v.iter().map(|r| r.as_f64()).collect(),
-            v => v.as_f64().map(|r| vec![r; n]),
-        }
+    /// `extra.target_max_rate` as one bound per joint [rad/s], parsed as the deployment runtime
+    /// parses it; none for position actions.
+    pub fn target_max_rates(&self) -> Result<Option<Vec<f64>>> {
+        wbc_deploy::target_max_rates(&self.extra, self.joint_names.len())
+            .map_err(|e| Error::Export(e.to_string()))
     }
 
     /// Checks the robot fields against the policy's dimensions.

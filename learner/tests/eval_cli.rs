@@ -330,11 +330,11 @@ fn manifest_rates_follow_the_config_groups() {
     let (_, robot) = dims_of(&train).unwrap();
     let info = robot_info(&train, &robot).unwrap();
     assert_eq!(info.extra["target_max_rate"], serde_json::json!(1.8));
-    assert_eq!(info.target_max_rates(), Some(vec![1.8; 18]));
+    assert_eq!(info.target_max_rates().unwrap(), Some(vec![1.8; 18]));
     let info = robot_info(&load("finetune/fast_arm.toml"), &robot).unwrap();
     let want: Vec<f64> = (0..18).map(|j| if j < 12 { 1.8 } else { 3.0 }).collect();
     assert_eq!(info.extra["target_max_rate"], serde_json::json!(want));
-    assert_eq!(info.target_max_rates(), Some(want));
+    assert_eq!(info.target_max_rates().unwrap(), Some(want));
     let mut bad = train.clone();
     bad.sim.task.action_mode = sim_core::task::config::ActionMode::TargetVelocity {
         max_rate: 1.8,

@@ -41,7 +41,7 @@ pub mod observation;
 pub mod policy;
 
 pub use error::{LoadError, StateError};
-pub use manifest::{Manifest, SUPPORTED_FORMAT_VERSION};
+pub use manifest::{target_max_rates, Manifest, SUPPORTED_FORMAT_VERSION};
 pub use mlp::{Activation, Network};
 pub use observation::{keypoint_offsets, ObsGroup, Pose, Quat, RobotState};
 pub use policy::{Expectations, Policy, Stats};

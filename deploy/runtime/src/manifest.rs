@@ -125,3 +125,47 @@ pub(crate) fn invalid(field: impl Into<String>, reason: impl Into<String>) -> Lo
         reason: reason.into(),
     }
 }
+
+/// `extra.target_max_rate` [rad/s] of a manifest whose policy has `n` joints: one number for
+/// every joint, or an array of one per joint (a bound per joint group); each finite and > 0.
+/// Absent: position actions.
+pub fn target_max_rates(
+    extra: &BTreeMap<String, serde_json::Value>,
+    n: usize,
+) -> Result<Option<Vec<f64>>, LoadError> {
+    const FIELD: &str = "extra.target_max_rate";
+    let rates = match extra.get("target_max_rate") {
+        None => return Ok(None),
+        Some(serde_json::Value::Array(v)) => {
+            if v.len() != n {
+                return Err(invalid(
+                    FIELD,
+                    format!(
+                        "must be one number or an array of {n}, has {} entries",
+                        v.len()
+                    ),
+                ));
+            }
+            v.iter()
+                .enumerate()
+                .map(|(i, r)| {
+                    r.as_f64()
+                        .ok_or_else(|| invalid(FIELD, format!("entry {i} is not a number: {r}")))
+                })
+                .collect::<Result<Vec<_>, _>>()?
+        }
+        Some(v) => {
+            let r = v
+                .as_f64()
+                .ok_or_else(|| invalid(FIELD, format!("must be a number, got {v}")))?;
+            vec![r; n]
+        }
+    };
+    match rates.iter().find(|r| !(r.is_finite() && **r > 0.0)) {
+        Some(r) => Err(invalid(
+            FIELD,
+            format!("must be finite and > 0 [rad/s], got {r}"),
+        )),
+        None => Ok(Some(rates)),
+    }
+}

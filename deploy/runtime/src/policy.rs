@@ -4,7 +4,7 @@ use std::collections::HashSet;
 use std::path::Path;
 
 use crate::error::{LoadError, StateError};
-use crate::manifest::{invalid, Manifest};
+use crate::manifest::{invalid, target_max_rates, Manifest};
 use crate::mlp::{Activation, Network, Scratch};
 use crate::observation::{keypoint_offsets, ObsGroup, ObsSpec, RobotState};
 
@@ -312,41 +312,6 @@ fn finite_all(field: &str, v: &[f64]) -> Result<(), LoadError> {
     }
 }
 
-/// `extra.target_max_rate` [rad/s]: one number for every joint, or an array of one per joint
-/// (a bound per joint group); each finite and > 0. Absent: position actions.
-fn target_rates(m: &Manifest, n: usize) -> Result<Option<Vec<f64>>, LoadError> {
-    const FIELD: &str = "extra.target_max_rate";
-    let rates = match m.extra.get("target_max_rate") {
-        None => return Ok(None),
-        Some(serde_json::Value::Array(v)) => {
-            if v.len() != n {
-                return Err(invalid(
-                    FIELD,
-                    format!(
-                        "must be one number or an array of {n}, has {} entries",
-                        v.len()
-                    ),
-                ));
-            }
-            v.iter()
-                .enumerate()
-                .map(|(i, r)| {
-                    r.as_f64()
-                        .ok_or_else(|| invalid(FIELD, format!("entry {i} is not a number: {r}")))
-                })
-                .collect::<Result<Vec<_>, _>>()?
-        }
-        Some(_) => vec![m.extra_f64("target_max_rate")?.unwrap_or_default(); n],
-    };
-    match rates.iter().find(|r| !(r.is_finite() && **r > 0.0)) {
-        Some(r) => Err(invalid(
-            FIELD,
-            format!("must be finite and > 0 [rad/s], got {r}"),
-        )),
-        None => Ok(Some(rates)),
-    }
-}
-
 /// `extra.joint_position_limits`: one `[lower, upper]` per joint, `null` for no bound.
 fn position_limits(m: &Manifest, n: usize) -> Result<Vec<(f64, f64)>, LoadError> {
     const FIELD: &str = "extra.joint_position_limits";
@@ -511,7 +476,7 @@ fn check_manifest(m: &Manifest) -> Result<Checked, LoadError> {
         }
         None => 0.0,
     };
-    let velocity = match target_rates(m, n)? {
+    let velocity = match target_max_rates(&m.extra, n)? {
         None => None,
         Some(rates) => Some((rates, position_limits(m, n)?)),
     };

@@ -167,7 +167,14 @@ fn load_bundle(dir: &Path) -> Result<Loaded> {
             hidden_dims: Some(spec.hidden_dims),
             action_dim: Some(spec.action_dim),
         },
-        trained_max_rate: manifest.as_ref().map(|m| m.robot.target_max_rates()),
+        trained_max_rate: match &manifest {
+            Some(m) => Some(
+                m.robot
+                    .target_max_rates()
+                    .with_context(|| format!("{}", manifest_path.display()))?,
+            ),
+            None => None,
+        },
         policy: Some(policy),
         config,
         run_dir: None,

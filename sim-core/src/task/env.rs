@@ -301,6 +301,7 @@ impl PoseTrackingEnv {
     pub fn max_rates(&self) -> Option<&[f64]> {
         self.shared.d.max_rates.as_deref()
     }
+
     pub fn observations(&self) -> &[f32] {
         &self.obs
     }
