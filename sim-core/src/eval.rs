@@ -645,6 +645,21 @@ pub struct Summary {
     pub ori_median_deg: f64,
     #[serde(deserialize_with = "nan_if_null")]
     pub ori_p90_deg: f64,
+    /// Share of all the commands, failed ones included (as misses), that ended within
+    /// [`SUCCESS_POS_CM`] and [`SUCCESS_ORI_DEG`]. The means leave failures out, which flatters
+    /// a controller that falls more; this one number does not. NaN in evaluations written
+    /// before it existed.
+    #[serde(default = "nan", deserialize_with = "nan_if_null")]
+    pub success: f64,
+}
+
+/// A command succeeds when its window's mean errors are within both bounds: the issue's
+/// accuracy target (5 cm / 10° on flat ground with 0–2 kg), applied per command.
+pub const SUCCESS_POS_CM: f64 = 5.0;
+pub const SUCCESS_ORI_DEG: f64 = 10.0;
+
+fn nan() -> f64 {
+    f64::NAN
 }
 
 fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
@@ -682,12 +697,57 @@ pub fn summarize(records: &[CommandRecord]) -> Summary {
         ori_mean_deg: mean(&ori),
         ori_median_deg: quantile(&ori, 0.5),
         ori_p90_deg: quantile(&ori, 0.9),
+        success: if records.is_empty() {
+            f64::NAN
+        } else {
+            ok.iter()
+                .filter(|e| e.0 * 100.0 <= SUCCESS_POS_CM && e.1 <= SUCCESS_ORI_DEG)
+                .count() as f64
+                / records.len() as f64
+        },
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn record(errors: Option<(f64, f64)>) -> CommandRecord {
+        CommandRecord {
+            id: None,
+            errors,
+            level: 0,
+            col: 0,
+            added_mass: 0.0,
+        }
+    }
+
+    #[test]
+    fn success_counts_failed_commands_as_misses() {
+        let recs = [
+            record(Some((0.04, 9.0))),  // within both
+            record(Some((0.05, 10.0))), // on both bounds: within
+            record(Some((0.02, 12.0))), // orientation over
+            record(Some((0.06, 2.0))),  // position over
+            record(None),               // failed
+        ];
+        let s = summarize(&recs);
+        assert_eq!(s.success, 2.0 / 5.0);
+        // The means cover the four completed commands only.
+        assert_eq!((s.commands, s.failed), (5, 1));
+        assert!((s.pos_mean_cm - 4.25).abs() < 1e-12);
+        assert!(summarize(&[]).success.is_nan());
+        assert_eq!(summarize(&[record(None)]).success, 0.0);
+    }
+
+    #[test]
+    fn summaries_written_before_success_read_it_as_nan() {
+        let old = r#"{"commands": 2, "failed": 0, "pos_mean_cm": 1.0, "pos_median_cm": 1.0,
+            "pos_p90_cm": 1.0, "ori_mean_deg": 1.0, "ori_median_deg": 1.0, "ori_p90_deg": 1.0}"#;
+        let s: Summary = serde_json::from_str(old).unwrap();
+        assert!(s.success.is_nan());
+        assert_eq!(s.pos_mean_cm, 1.0);
+    }
 
     #[test]
     fn quantiles_interpolate() {

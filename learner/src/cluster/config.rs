@@ -301,9 +301,20 @@ mod tests {
             RunConfig::from_file(&root.join("finetune/fast_arm_low_noise.toml")).unwrap(),
             expect
         );
+        expect.sim.task.rewards.termination.weight = -200.0;
+        assert_eq!(
+            RunConfig::from_file(&root.join("finetune/fast_arm_safe.toml")).unwrap(),
+            expect
+        );
+        expect.sim.task.rewards.tracking.sigma = 0.1;
+        expect.sim.task.rewards.tracking.weight = 20.0;
+        assert_eq!(
+            RunConfig::from_file(&root.join("finetune/fast_arm_sharp.toml")).unwrap(),
+            expect
+        );
         assert_eq!(
             std::fs::read_dir(root.join("finetune")).unwrap().count(),
-            5,
+            7,
             "a new fine-tune config needs its line here"
         );
     }

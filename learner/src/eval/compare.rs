@@ -12,10 +12,10 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 use serde_json::Value;
 
-use sim_core::eval::Summary;
+use sim_core::eval::{Summary, SUCCESS_ORI_DEG, SUCCESS_POS_CM};
 
 use super::protocol::ControllerKind;
-use super::report::COMMANDS_CSV_HEADER;
+use super::report::{percent, COMMANDS_CSV_HEADER};
 
 /// One evaluation to compare, `LABEL=DIR[:CONTROLLER]` on the command line: the policy of an
 /// earlier `--out` directory, or one of its baselines (`DIR:arm_ik`).
@@ -232,7 +232,8 @@ pub fn markdown(inputs: &[Input], cells: &[Cell]) -> String {
         s,
         "\nPaired: means over the commands every compared controller completed at that payload.\n\n\
          | payload [kg] | controller | pos [cm] mean / median / p90 | ori [°] mean / median / p90 | \
-         failed | paired pos [cm] / ori [°] (commands) |\n|---|---|---|---|---|---|"
+         failed | within {SUCCESS_POS_CM} cm & {SUCCESS_ORI_DEG}° (of all) | \
+         paired pos [cm] / ori [°] (commands) |\n|---|---|---|---|---|---|---|"
     );
     let n = |v: f64| {
         if v.is_finite() {
@@ -245,7 +246,7 @@ pub fn markdown(inputs: &[Input], cells: &[Cell]) -> String {
         let q = &c.summary;
         let _ = writeln!(
             s,
-            "| {} | {} | {} / {} / {} | {} / {} / {} | {}/{} | {} / {} ({}) |",
+            "| {} | {} | {} / {} / {} | {} / {} / {} | {}/{} | {} | {} / {} ({}) |",
             c.mass,
             c.label,
             n(q.pos_mean_cm),
@@ -256,6 +257,7 @@ pub fn markdown(inputs: &[Input], cells: &[Cell]) -> String {
             n(q.ori_p90_deg),
             q.failed,
             q.commands,
+            percent(q.success),
             n(c.paired_pos_mean_cm),
             n(c.paired_ori_mean_deg),
             c.paired_commands
@@ -287,7 +289,8 @@ mod tests {
                 "commands": scores.len(), "failed": scores.len() - ok.len(),
                 "pos_mean_cm": ok.iter().sum::<f64>() / ok.len() as f64,
                 "pos_median_cm": 0.0, "pos_p90_cm": 0.0,
-                "ori_mean_deg": 0.0, "ori_median_deg": 0.0, "ori_p90_deg": 0.0
+                "ori_mean_deg": 0.0, "ori_median_deg": 0.0, "ori_p90_deg": 0.0,
+                "success": 0.25
             }, {
                 "controller": "arm_ik", "mass": "0-2", "terrain": "flat", "level": null,
                 "commands": scores.len(), "failed": 0, "pos_mean_cm": 9.0,
@@ -323,7 +326,7 @@ mod tests {
         );
         let md = markdown(&[a.clone(), b], &cells);
         assert!(
-            md.contains("| 0-2 | b |") && md.contains("5.00 / 50.00 (1)"),
+            md.contains("| 0-2 | b |") && md.contains("| 25.0 % | 5.00 / 50.00 (1)"),
             "{md}"
         );
         // A baseline of the same evaluation: every command completed, scored 9.
@@ -332,13 +335,16 @@ mod tests {
             controller: ControllerKind::ArmIk,
             ..a.clone()
         };
-        let cells = compare(&[a, ik]).unwrap();
+        let cells = compare(&[a.clone(), ik.clone()]).unwrap();
         assert_eq!(
             (cells[1].summary.pos_mean_cm, cells[1].summary.failed),
             (9.0, 0)
         );
         assert_eq!(cells[1].paired_commands, 2);
         assert_eq!(cells[1].paired_pos_mean_cm, 9.0);
+        // Its results.json predates the success share: unknown, shown as a dash.
+        assert!(cells[1].summary.success.is_nan());
+        assert!(markdown(&[a, ik], &cells).contains("| 0/3 | — |"));
     }
 
     #[test]

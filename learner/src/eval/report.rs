@@ -6,7 +6,7 @@
 use std::fmt::Write as _;
 
 use serde::Serialize;
-use sim_core::eval::{summarize, Summary};
+use sim_core::eval::{summarize, Summary, SUCCESS_ORI_DEG, SUCCESS_POS_CM};
 
 use super::protocol::{groups, ControllerKind, EvalRun, MassSpec, Setup};
 
@@ -175,6 +175,15 @@ fn find<'a>(
 /// The columns after the policy's own, in order: every other controller.
 const BASELINE_COLUMNS: &[ControllerKind] = ControllerKind::ALL.split_at(1).1;
 
+/// A share as a percentage; `—` where it is not known (NaN).
+pub(crate) fn percent(v: f64) -> String {
+    if v.is_finite() {
+        format!("{:.1} %", v * 100.0)
+    } else {
+        "—".into()
+    }
+}
+
 fn failed(s: &Summary) -> String {
     format!("{}/{}", s.failed, s.commands)
 }
@@ -228,7 +237,8 @@ pub fn markdown(res: &Results) -> String {
     let _ = writeln!(
         s,
         "- Failed: commands whose episode ended (knee or base contact, physics failure) before \
-         their window closed; they are excluded from the error statistics.\n"
+         their window closed; they are excluded from the error statistics, and count as misses \
+         in the share within {SUCCESS_POS_CM} cm & {SUCCESS_ORI_DEG}°.\n"
     );
 
     let masses = &p.masses;
@@ -242,6 +252,9 @@ pub fn markdown(res: &Results) -> String {
             head.push("policy pos [cm] mean / median / p90".into());
             head.push("policy ori [°] mean / median / p90".into());
             head.push("policy failed".into());
+            head.push(format!(
+                "policy within {SUCCESS_POS_CM} cm & {SUCCESS_ORI_DEG}° (of all)"
+            ));
         }
         for &c in BASELINE_COLUMNS {
             if has(c) {
@@ -270,8 +283,9 @@ pub fn markdown(res: &Results) -> String {
                             num(q.ori_p90_deg)
                         ));
                         cells.push(failed(q));
+                        cells.push(percent(q.success));
                     }
-                    None => cells.extend(["—".into(), "—".into(), "—".into()]),
+                    None => cells.extend(["—".into(), "—".into(), "—".into(), "—".into()]),
                 }
             }
             for &c in BASELINE_COLUMNS {
