@@ -156,6 +156,13 @@ fn wbc_eval_writes_every_output_deterministically() {
             let r = row(&res, ctrl, m);
             assert_eq!(r["commands"], 8, "{ctrl} {m}: {r}");
             assert!(r["failed"].as_u64().unwrap() <= 8);
+            // The share within 5 cm & 10° counts every command, a failure as a miss.
+            let share = r["success"].as_f64().unwrap();
+            let completed = 8 - r["failed"].as_u64().unwrap();
+            assert!(
+                (0.0..=completed as f64 / 8.0).contains(&share),
+                "{ctrl} {m}: {r}"
+            );
         }
     }
     assert_eq!(
@@ -172,6 +179,11 @@ fn wbc_eval_writes_every_output_deterministically() {
     let md = std::fs::read_to_string(a.join("results.md")).unwrap();
     assert!(md.contains("policy, base held"), "{md}");
     assert!(md.contains("## Table I"), "{md}");
+    assert!(
+        md.contains("policy within 5 cm & 10° (of all)")
+            && md.contains("IK baseline (arm only) pos [cm] / ori [°] (failed; within 5 cm & 10°)"),
+        "{md}"
+    );
     assert!(
         md.contains("| 0–2 (uniform) |") && md.contains("| 4.5 |"),
         "{md}"

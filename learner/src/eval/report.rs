@@ -258,7 +258,10 @@ pub fn markdown(res: &Results) -> String {
         }
         for &c in BASELINE_COLUMNS {
             if has(c) {
-                head.push(format!("{} pos [cm] / ori [°] (failed)", c.title()));
+                head.push(format!(
+                    "{} pos [cm] / ori [°] (failed; within {SUCCESS_POS_CM} cm & {SUCCESS_ORI_DEG}°)",
+                    c.title()
+                ));
             }
         }
         head.push("paper pos [cm] / ori [°]".into());
@@ -292,10 +295,11 @@ pub fn markdown(res: &Results) -> String {
                 if has(c) {
                     cells.push(match find(rows, c, m, "flat", None) {
                         Some(r) => format!(
-                            "{} / {} ({})",
+                            "{} / {} ({}; {})",
                             num(r.summary.pos_mean_cm),
                             num(r.summary.ori_mean_deg),
-                            failed(&r.summary)
+                            failed(&r.summary),
+                            percent(r.summary.success)
                         ),
                         None => "—".into(),
                     });
