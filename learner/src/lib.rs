@@ -31,6 +31,7 @@ pub mod runner;
 pub mod storage;
 pub mod tasks;
 pub mod tensor_io;
+pub mod widen;
 
 pub use checkpoint::{Checkpoint, CheckpointManager};
 pub use config::{Activation, LrSchedule, ModelConfig, PpoConfig, RunnerConfig, TrainConfig};

@@ -3,6 +3,7 @@
 //!   wbc train --local            learner + 2 actor processes on this machine (the 2-core mode)
 //!   wbc learner                  the learner alone (docker-compose, Kubernetes)
 //!   wbc pretrain                 imitate an IK expert (DAgger): a warm start for train
+//!   wbc widen                    a checkpoint widened to new observation groups, to train on
 //!   wbc export                   export the newest checkpoint as a deployment bundle
 //!   wbc config                   print the embedded default run config
 
@@ -12,7 +13,7 @@ use std::process::{Child, Command};
 use anyhow::{anyhow, bail, Context, Result};
 use clap::{Parser, Subcommand};
 use learner::checkpoint::CheckpointManager;
-use learner::cluster::{robot_info, LearnerNode, Mode, RunConfig};
+use learner::cluster::{layouts_of, robot_info, LearnerNode, Mode, RunConfig};
 use sim_core::task::ik::WholeBodyIkConfig;
 use wbc_net::{ServerSecurity, Token, TokenSource};
 
@@ -137,6 +138,20 @@ enum Cmd {
         #[arg(long, default_value_t = 180.0, requires = "trust_pos")]
         trust_rot: f64,
     },
+    /// Start a run from a checkpoint trained on fewer observation groups (e.g. to add joint
+    /// velocities to a trained policy). The new inputs get zero weights, so the widened policy
+    /// acts exactly as the old one; the result is saved in RUN_DIR/checkpoints (which must be
+    /// empty) at the checkpoint's iteration, and `wbc train` with the same --config resumes it.
+    Widen {
+        #[command(flatten)]
+        run: RunArgs,
+        /// The checkpoint to widen.
+        #[arg(long)]
+        checkpoint: PathBuf,
+        /// The run config the checkpoint was trained with (its run directory's config.toml).
+        #[arg(long)]
+        from: PathBuf,
+    },
     /// Export the newest valid checkpoint of a run as a deployment bundle.
     Export {
         #[command(flatten)]
@@ -189,6 +204,50 @@ fn export(config: &RunConfig, robot: &sim_core::robot::Robot, out: &Path) -> Res
         path.display(),
         ckpt.meta.iteration,
         out.display()
+    );
+    Ok(())
+}
+
+fn widen(config: &RunConfig, from: &RunConfig, checkpoint: &Path) -> Result<()> {
+    use learner::widen::{added_groups, widen_checkpoint};
+    let (old_actor, old_critic, _) = layouts_of(from).map_err(|e| anyhow!(e))?;
+    let (new_actor, new_critic, _) = layouts_of(config).map_err(|e| anyhow!(e))?;
+    let added = added_groups(&old_actor, &new_actor);
+    let added_critic = added_groups(&old_critic, &new_critic);
+    if added.is_empty() && added_critic.is_empty() {
+        bail!(
+            "the two configs give the same observations: no widening needed; to continue the \
+             checkpoint, copy it into RUN_DIR/checkpoints and run `wbc train`"
+        );
+    }
+    let ckpt = learner::Checkpoint::load(checkpoint, tch::Device::Cpu)?;
+    let widened = widen_checkpoint(
+        &ckpt,
+        (&old_actor, &new_actor),
+        (&old_critic, &new_critic),
+        config.train.clone(),
+    )?;
+    let mgr = CheckpointManager::new(
+        config.cluster.run_dir.join("checkpoints"),
+        config.train.runner.keep_last,
+    )?;
+    if !mgr.list()?.is_empty() {
+        bail!(
+            "{} already holds checkpoints: widen into a new run directory",
+            config.cluster.run_dir.join("checkpoints").display()
+        );
+    }
+    let path = mgr.save(&widened)?;
+    eprintln!(
+        "widened {} (iteration {}): actor {} -> {} inputs (added {added:?}), critic {} -> {} \
+         (added {added_critic:?}); saved {}",
+        checkpoint.display(),
+        ckpt.meta.iteration,
+        old_actor.dim(),
+        new_actor.dim(),
+        old_critic.dim(),
+        new_critic.dim(),
+        path.display()
     );
     Ok(())
 }
@@ -501,6 +560,15 @@ fn main() -> Result<()> {
             };
             let trust = trust_pos.map(|p| (p, trust_rot));
             pretrain(&config, expert, envs, &imitation, init.as_deref(), trust)
+        }
+        Cmd::Widen {
+            run,
+            checkpoint,
+            from,
+        } => {
+            let config = load_config(&run)?;
+            let from = RunConfig::from_file(&from).map_err(|e| anyhow!(e))?;
+            widen(&config, &from, &checkpoint)
         }
         Cmd::Export { run, out } => {
             let config = load_config(&run)?;

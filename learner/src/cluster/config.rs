@@ -306,6 +306,18 @@ mod tests {
             RunConfig::from_file(&root.join("finetune/fast_arm_safe.toml")).unwrap(),
             expect
         );
+        let mut joint_vel = expect.clone();
+        joint_vel.sim.task.observations.joint_velocities = true;
+        assert_eq!(
+            RunConfig::from_file(&root.join("finetune/fast_arm_joint_vel.toml")).unwrap(),
+            joint_vel
+        );
+        let mut privileged = expect.clone();
+        privileged.sim.task.observations.privileged_critic = true;
+        assert_eq!(
+            RunConfig::from_file(&root.join("finetune/fast_arm_privileged_critic.toml")).unwrap(),
+            privileged
+        );
         expect.sim.task.rewards.tracking.sigma = 0.1;
         expect.sim.task.rewards.tracking.weight = 20.0;
         assert_eq!(
@@ -314,7 +326,7 @@ mod tests {
         );
         assert_eq!(
             std::fs::read_dir(root.join("finetune")).unwrap().count(),
-            7,
+            9,
             "a new fine-tune config needs its line here"
         );
     }

@@ -18,19 +18,28 @@ pub use trainer::{IterationReport, Trainer};
 
 use crate::export::{ObsGroup as ManifestGroup, RobotInfo};
 
-/// Observation sizes of a run, from its sim config (no environment is built).
-pub fn dims_of(config: &RunConfig) -> Result<(Dims, sim_core::robot::Robot), String> {
+/// The actor's and the critic's observation layouts of a run, from its sim config (no
+/// environment is built), and the robot they were laid out for.
+pub fn layouts_of(
+    config: &RunConfig,
+) -> Result<(ObsLayout, ObsLayout, sim_core::robot::Robot), String> {
     let robot = sim_core::setup::load_robot(&config.sim.robot).map_err(|e| e.to_string())?;
     let o = &config.sim.task.observations;
     let nj = robot.num_joints();
     let policy = ObsLayout::policy(o, nj);
     let critic = ObsLayout::critic(o, nj, robot.feet.len());
+    Ok((policy, critic, robot))
+}
+
+/// Observation sizes of a run, from its sim config (no environment is built).
+pub fn dims_of(config: &RunConfig) -> Result<(Dims, sim_core::robot::Robot), String> {
+    let (policy, critic, robot) = layouts_of(config)?;
     Ok((
         Dims {
             steps: config.train.ppo.num_steps_per_env,
             obs_dim: policy.dim(),
             critic_obs_dim: critic.dim(),
-            action_dim: nj,
+            action_dim: robot.num_joints(),
         },
         robot,
     ))
