@@ -237,6 +237,40 @@ fn observation_layout_matches_the_documented_order() {
     assert_eq!(env.critic_obs_dim(), 72 + 1 + 4 + 1);
 }
 
+/// The near channel: the raw keypoint error's vectors `d` as `d / (|d| + scale)`, after it.
+#[test]
+fn near_keypoint_error_magnifies_small_errors_after_the_raw_ones() {
+    let mut config = quiet_task();
+    config.observations.near_keypoint_error = Some(0.02);
+    let env = make_env(&[TerrainKind::Flat], config.clone(), 1);
+    let l = &env.shared.policy_layout;
+    assert_eq!(l.dim(), 63);
+    assert_eq!(l.offset(ObsGroup::KeypointErrorNear), Some(54));
+    let o = env.observations();
+    let mut worst = 0f64;
+    for k in 0..3 {
+        let d: Vec<f64> = (0..3).map(|i| o[45 + 3 * k + i] as f64).collect();
+        let len = d.iter().map(|v| v * v).sum::<f64>().sqrt();
+        assert!(
+            len > 0.0,
+            "the reset command should not sit on the end effector"
+        );
+        for i in 0..3 {
+            let want = d[i] / (len + 0.02);
+            worst = worst.max((o[54 + 3 * k + i] as f64 - want).abs());
+        }
+    }
+    assert!(worst < 1e-6, "near channel off by {worst}");
+    // A 1 cm miss reads a third of a unit vector, a 1 m miss nearly one.
+    let mut v = [0.01f32, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0];
+    sim_core::task::observation::keypoint_error_near(0.02, &mut v);
+    assert!((v[0] - 1.0 / 3.0).abs() < 1e-6 && v[3..6] == [0.0; 3]);
+    assert!((v[7] + 1.0 / 1.02).abs() < 1e-6);
+    config.observations.near_keypoint_error = Some(0.0);
+    let err = config.validate().unwrap_err();
+    assert!(err.contains("near_keypoint_error"), "{err}");
+}
+
 #[test]
 fn episodes_time_out_as_truncations_after_twelve_seconds() {
     let mut env = make_env(&[TerrainKind::Flat], quiet_task(), 2);

@@ -251,10 +251,12 @@ pub enum ObsGroup {
     PrevActions,
     /// `R_baseᵀ (ee_keypoint_k − target_keypoint_k)`, k-major, 9 values.
     KeypointError,
+    /// `KeypointError`'s vectors `d` each as `d / (|d| + extra.near_keypoint_scale)`.
+    KeypointErrorNear,
 }
 
 impl ObsGroup {
-    pub const ALL: [ObsGroup; 7] = [
+    pub const ALL: [ObsGroup; 8] = [
         ObsGroup::ProjectedGravity,
         ObsGroup::BaseLinVel,
         ObsGroup::BaseAngVel,
@@ -262,8 +264,9 @@ impl ObsGroup {
         ObsGroup::JointVel,
         ObsGroup::PrevActions,
         ObsGroup::KeypointError,
+        ObsGroup::KeypointErrorNear,
     ];
-    pub const KNOWN_NAMES: [&'static str; 7] = [
+    pub const KNOWN_NAMES: [&'static str; 8] = [
         "projected_gravity",
         "base_lin_vel",
         "base_ang_vel",
@@ -271,6 +274,7 @@ impl ObsGroup {
         "joint_vel",
         "prev_actions",
         "keypoint_error",
+        "keypoint_error_near",
     ];
     /// Critic-only groups of training (privileged simulator quantities).
     pub const PRIVILEGED_NAMES: [&'static str; 3] = ["added_mass", "foot_forces", "terrain_level"];
@@ -291,7 +295,7 @@ impl ObsGroup {
         match self {
             ObsGroup::ProjectedGravity | ObsGroup::BaseLinVel | ObsGroup::BaseAngVel => 3,
             ObsGroup::JointPos | ObsGroup::JointVel | ObsGroup::PrevActions => num_joints,
-            ObsGroup::KeypointError => 9,
+            ObsGroup::KeypointError | ObsGroup::KeypointErrorNear => 9,
         }
     }
 }
@@ -309,6 +313,8 @@ pub(crate) struct ObsSpec {
     pub layout: Vec<(ObsGroup, usize)>,
     pub default_q: Vec<f64>,
     pub offsets: [[f64; 3]; 3],
+    /// `extra.near_keypoint_scale` [m] (read only by `KeypointErrorNear`).
+    pub near_scale: f64,
 }
 
 impl ObsSpec {
@@ -349,12 +355,21 @@ impl ObsSpec {
                         *d = *a as f32;
                     }
                 }
-                ObsGroup::KeypointError => {
+                ObsGroup::KeypointError | ObsGroup::KeypointErrorNear => {
                     for (k, o) in self.offsets.iter().enumerate() {
                         let m = s.ee_pose.transform_point(*o);
                         let t = s.ee_target.transform_point(*o);
                         let d = base.inverse_rotate([m[0] - t[0], m[1] - t[1], m[2] - t[2]]);
-                        (0..3).for_each(|i| dst[3 * k + i] = d[i] as f32);
+                        // Training rounds the error to f32 before scaling it; so do we.
+                        let d = d.map(|v| v as f32 as f64);
+                        let gain = match group {
+                            ObsGroup::KeypointErrorNear => {
+                                let len = d.iter().map(|v| v * v).sum::<f64>().sqrt();
+                                1.0 / (len + self.near_scale)
+                            }
+                            _ => 1.0,
+                        };
+                        (0..3).for_each(|i| dst[3 * k + i] = (d[i] * gain) as f32);
                     }
                 }
             }
@@ -410,6 +425,7 @@ mod tests {
             ],
             default_q: vec![0.5, -0.5],
             offsets: keypoint_offsets(0.3),
+            near_scale: 0.0,
         };
         let mut s = RobotState::new(2);
         s.joint_pos = vec![0.5, -0.5];

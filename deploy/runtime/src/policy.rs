@@ -113,6 +113,7 @@ impl Policy {
             layout: checked.layout,
             default_q: manifest.default_joint_positions.clone(),
             offsets: keypoint_offsets(checked.cube_side),
+            near_scale: checked.near_scale,
         };
         let scratch = RefCell::new(network.scratch());
         Ok(Policy {
@@ -302,7 +303,32 @@ struct Checked {
     activation: Activation,
     action_clip: f64,
     cube_side: f64,
+    near_scale: f64,
     velocity: Option<PerJoint>,
+}
+
+/// A length [m] from `extra.key`: finite and positive (or zero, with `zero_ok`); required when
+/// the layout has `group` (`needed`), 0 when absent otherwise.
+fn length_extra(
+    m: &Manifest,
+    key: &str,
+    needed: bool,
+    group: &str,
+    zero_ok: bool,
+) -> Result<f64, LoadError> {
+    let field = format!("extra.{key}");
+    match m.extra_f64(key)? {
+        Some(s) if s.is_finite() && (s > 0.0 || (zero_ok && s == 0.0)) => Ok(s),
+        Some(s) => {
+            let bound = if zero_ok { "≥ 0" } else { "> 0" };
+            Err(invalid(
+                field,
+                format!("must be finite and {bound} [m], got {s}"),
+            ))
+        }
+        None if needed => Err(invalid(field, format!("missing (the layout has {group})"))),
+        None => Ok(0.0),
+    }
 }
 
 fn finite_all(field: &str, v: &[f64]) -> Result<(), LoadError> {
@@ -459,23 +485,24 @@ fn check_manifest(m: &Manifest) -> Result<Checked, LoadError> {
             format!("must be > 0, got {action_clip}"),
         ));
     }
-    let uses_keypoints = layout.iter().any(|g| g.0 == ObsGroup::KeypointError);
-    let cube_side = match m.extra_f64("keypoint_cube_side")? {
-        Some(s) if s.is_finite() && s >= 0.0 => s,
-        Some(s) => {
-            return Err(invalid(
-                "extra.keypoint_cube_side",
-                format!("must be finite and ≥ 0, got {s}"),
-            ))
-        }
-        None if uses_keypoints => {
-            return Err(invalid(
-                "extra.keypoint_cube_side",
-                "missing (the layout has keypoint_error)",
-            ))
-        }
-        None => 0.0,
-    };
+    let uses_keypoints = layout
+        .iter()
+        .any(|g| matches!(g.0, ObsGroup::KeypointError | ObsGroup::KeypointErrorNear));
+    let cube_side = length_extra(
+        m,
+        "keypoint_cube_side",
+        uses_keypoints,
+        "keypoint_error",
+        true,
+    )?;
+    let uses_near = layout.iter().any(|g| g.0 == ObsGroup::KeypointErrorNear);
+    let near_scale = length_extra(
+        m,
+        "near_keypoint_scale",
+        uses_near,
+        "keypoint_error_near",
+        false,
+    )?;
     let velocity = match target_max_rates(&m.extra, n)? {
         None => None,
         Some(rates) => Some((rates, position_limits(m, n)?)),
@@ -485,6 +512,7 @@ fn check_manifest(m: &Manifest) -> Result<Checked, LoadError> {
         activation,
         action_clip,
         cube_side,
+        near_scale,
         velocity,
     })
 }

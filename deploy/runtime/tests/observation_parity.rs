@@ -53,7 +53,7 @@ struct Fixture {
     physics: PhysicsConfig,
 }
 
-fn task_config(joint_velocities: bool) -> TaskConfig {
+fn task_config(joint_velocities: bool, near_keypoint_error: Option<f64>) -> TaskConfig {
     let mut c = TaskConfig {
         randomization: RandomizationConfig::none(),
         commands: CommandConfig {
@@ -67,6 +67,7 @@ fn task_config(joint_velocities: bool) -> TaskConfig {
     };
     c.observations.noise = false;
     c.observations.joint_velocities = joint_velocities;
+    c.observations.near_keypoint_error = near_keypoint_error;
     c.curriculum.enabled = false;
     c
 }
@@ -95,7 +96,10 @@ fn fixture() -> Fixture {
             ..Default::default()
         },
     ));
-    let workspace = Arc::new(Workspace::sample(&robot, &task_config(false).commands));
+    let workspace = Arc::new(Workspace::sample(
+        &robot,
+        &task_config(false, None).commands,
+    ));
     Fixture {
         robot,
         terrain,
@@ -139,6 +143,7 @@ fn env_and_policy(f: &Fixture, config: TaskConfig, name: &str) -> (PoseTrackingE
         action_scale: vec![config.action_scale],
         action_clip: config.action_clip,
         cube_side: config.cube_side,
+        near_keypoint_scale: config.observations.near_keypoint_error,
         velocity: env.max_rates().map(|rates| {
             let limits = (0..f.robot.num_joints())
                 .map(|i| sim_core::task::ik::joint_limits(&f.robot, i))
@@ -252,10 +257,14 @@ fn closed_loop(env: &mut PoseTrackingEnv, policy: &mut Policy, steps: usize, lab
 #[test]
 fn observation_matches_training_index_by_index() {
     let f = fixture();
-    for (jv, label) in [(false, "default layout"), (true, "with joint_vel")] {
+    for (jv, near, dim, label) in [
+        (false, None, 54, "default layout"),
+        (true, None, 72, "with joint_vel"),
+        (false, Some(0.02), 63, "with keypoint_error_near"),
+    ] {
         let (mut env, mut policy) =
-            env_and_policy(&f, task_config(jv), label.replace(' ', "-").as_str());
-        assert_eq!(policy.obs_dim(), if jv { 72 } else { 54 });
+            env_and_policy(&f, task_config(jv, near), label.replace(' ', "-").as_str());
+        assert_eq!(policy.obs_dim(), dim);
         random_actions(&mut env, &policy, 60, label);
         closed_loop(&mut env, &mut policy, 120, label);
     }
@@ -273,7 +282,7 @@ fn target_velocity_actions_match_training() {
             max_rate: 1.8,
             group_max_rate: [("arm".to_string(), 3.5)].into(),
         },
-        ..task_config(false)
+        ..task_config(false, None)
     };
     let (mut env, mut policy) = env_and_policy(&f, config, "target-velocity");
     env.reset_all();

@@ -360,6 +360,11 @@ fn invalid_robot_fields() {
             "extra.keypoint_cube_side",
         ),
         (
+            "near-scale-zero",
+            Box::new(|m| m["extra"]["near_keypoint_scale"] = json!(0.0)),
+            "extra.near_keypoint_scale",
+        ),
+        (
             "rate",
             Box::new(|m| m["policy_rate_hz"] = json!(0.0)),
             "policy_rate_hz",

@@ -306,18 +306,26 @@ mod tests {
             RunConfig::from_file(&root.join("finetune/fast_arm_safe.toml")).unwrap(),
             expect
         );
-        let mut joint_vel = expect.clone();
-        joint_vel.sim.task.observations.joint_velocities = true;
-        assert_eq!(
-            RunConfig::from_file(&root.join("finetune/fast_arm_joint_vel.toml")).unwrap(),
-            joint_vel
-        );
-        let mut privileged = expect.clone();
-        privileged.sim.task.observations.privileged_critic = true;
-        assert_eq!(
-            RunConfig::from_file(&root.join("finetune/fast_arm_privileged_critic.toml")).unwrap(),
-            privileged
-        );
+        // The observation variants of fast_arm_safe.toml (session 18).
+        type Edit = fn(&mut sim_core::task::config::ObservationConfig);
+        let observation_variants: [(&str, Edit); 3] = [
+            ("fast_arm_joint_vel.toml", |o| o.joint_velocities = true),
+            ("fast_arm_near_error.toml", |o| {
+                o.near_keypoint_error = Some(0.02)
+            }),
+            ("fast_arm_privileged_critic.toml", |o| {
+                o.privileged_critic = true
+            }),
+        ];
+        for (file, edit) in observation_variants {
+            let mut variant = expect.clone();
+            edit(&mut variant.sim.task.observations);
+            assert_eq!(
+                RunConfig::from_file(&root.join("finetune").join(file)).unwrap(),
+                variant,
+                "{file}"
+            );
+        }
         expect.sim.task.rewards.tracking.sigma = 0.1;
         expect.sim.task.rewards.tracking.weight = 20.0;
         assert_eq!(
@@ -326,7 +334,7 @@ mod tests {
         );
         assert_eq!(
             std::fs::read_dir(root.join("finetune")).unwrap().count(),
-            9,
+            10,
             "a new fine-tune config needs its line here"
         );
     }

@@ -60,6 +60,9 @@ pub fn robot_info(config: &RunConfig, robot: &sim_core::robot::Robot) -> Result<
         "keypoint_cube_side".into(),
         serde_json::json!(config.sim.task.cube_side),
     );
+    if let Some(scale) = config.sim.task.observations.near_keypoint_error {
+        extra.insert("near_keypoint_scale".into(), serde_json::json!(scale));
+    }
     extra.insert(
         "action_clip".into(),
         serde_json::json!(config.sim.task.action_clip),

@@ -183,6 +183,11 @@ pub struct ObservationConfig {
     /// Asymmetric critic: add added mass, foot contact forces and terrain level to the critic's
     /// (noise-free) observation.
     pub privileged_critic: bool,
+    /// Adds the `keypoint_error_near` group: each keypoint's error divided by its length plus
+    /// this [m], so a centimetre near the target moves the input as much as tens of centimetres
+    /// far from it (the raw error is kept). Off (absent) in the paper's layout.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub near_keypoint_error: Option<f64>,
 }
 
 impl Default for ObservationConfig {
@@ -196,6 +201,7 @@ impl Default for ObservationConfig {
             noise_joint_pos: 0.01,
             noise_joint_vel: 1.5,
             privileged_critic: false,
+            near_keypoint_error: None,
         }
     }
 }
@@ -379,6 +385,13 @@ impl TaskConfig {
                         "task.action_mode.{name} must be finite and > 0 [rad/s], got {rate}"
                     ));
                 }
+            }
+        }
+        if let Some(scale) = self.observations.near_keypoint_error {
+            if !(scale.is_finite() && scale > 0.0) {
+                return Err(format!(
+                    "task.observations.near_keypoint_error must be finite and > 0 [m], got {scale}"
+                ));
             }
         }
         if self.tracking_window > self.command_period {

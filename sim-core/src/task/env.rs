@@ -574,6 +574,7 @@ fn observe(
         target_keypoints: &task.target_kp,
         added_mass: task.added_mass,
         terrain_level: task.level as f64 / ctx.terrain.num_levels() as f64,
+        near_keypoint_scale: ctx.config.observations.near_keypoint_error.unwrap_or(0.0),
     };
     let oc = &ctx.config.observations;
     let a = build(

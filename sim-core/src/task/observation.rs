@@ -26,6 +26,9 @@ pub enum ObsGroup {
     PrevActions,
     /// Measured minus target keypoints, base frame, keypoint-major (k0 xyz, k1 xyz, k2 xyz) [m].
     KeypointError,
+    /// `KeypointError`'s vectors each divided by their length plus
+    /// `ObservationConfig::near_keypoint_error` (see [`keypoint_error_near`]).
+    KeypointErrorNear,
     /// Privileged (critic only): added end-effector mass [kg].
     AddedMass,
     /// Privileged (critic only): normal force per foot [N / 100].
@@ -52,6 +55,9 @@ impl ObsLayout {
         }
         groups.push((ObsGroup::PrevActions, num_joints));
         groups.push((ObsGroup::KeypointError, 9));
+        if config.near_keypoint_error.is_some() {
+            groups.push((ObsGroup::KeypointErrorNear, 9));
+        }
         Self { groups }
     }
 
@@ -96,6 +102,18 @@ pub fn keypoint_error(
     }
 }
 
+/// The `KeypointErrorNear` group from `KeypointError`'s nine values, in place: each keypoint's
+/// vector `d` becomes `d / (|d| + scale)`. About `d / scale` within a few centimetres of the
+/// target, a unit vector far from it: the raw error of a 2 cm miss is a twentieth of a 40 cm
+/// one's and easy for a network to ignore beside it; this one is half of it.
+pub fn keypoint_error_near(scale: f64, values: &mut [f32]) {
+    for d in values.chunks_exact_mut(3) {
+        let len = d.iter().map(|v| (*v as f64).powi(2)).sum::<f64>().sqrt();
+        let gain = 1.0 / (len + scale);
+        d.iter_mut().for_each(|v| *v = (*v as f64 * gain) as f32);
+    }
+}
+
 /// What an observation is built from besides the robot state.
 pub struct ObsInputs<'a> {
     pub state: &'a RobotState,
@@ -105,6 +123,8 @@ pub struct ObsInputs<'a> {
     pub target_keypoints: &'a [Point3<f64>; 3],
     pub added_mass: f64,
     pub terrain_level: f64,
+    /// `ObservationConfig::near_keypoint_error` (read only by `KeypointErrorNear`).
+    pub near_keypoint_scale: f64,
 }
 
 /// Writes the observation into `out` (length `layout.dim()`); adds uniform noise when `noise`
@@ -140,6 +160,10 @@ pub fn build<R: Rng>(
             ObsGroup::PrevActions => (0..n).for_each(|i| put(i, inp.prev_action[i])),
             ObsGroup::KeypointError => {
                 keypoint_error(&base_inv, inp.ee_keypoints, inp.target_keypoints, dst)
+            }
+            ObsGroup::KeypointErrorNear => {
+                keypoint_error(&base_inv, inp.ee_keypoints, inp.target_keypoints, dst);
+                keypoint_error_near(inp.near_keypoint_scale, dst);
             }
             ObsGroup::AddedMass => put(0, inp.added_mass),
             ObsGroup::FootForces => (0..n).for_each(|i| put(i, s.foot_force[i] / 100.0)),

@@ -87,6 +87,8 @@ pub struct RandomBundle {
     pub action_scale: Vec<f64>,
     pub action_clip: f64,
     pub cube_side: f64,
+    /// `extra.near_keypoint_scale` [m] (layouts with `keypoint_error_near`).
+    pub near_keypoint_scale: Option<f64>,
     /// Target-velocity bundles: `extra.target_max_rate` [rad/s] (one entry: written as a
     /// number, for every joint) and `joint_position_limits`.
     pub velocity: Option<(Vec<f64>, JointLimits)>,
@@ -116,6 +118,7 @@ impl RandomBundle {
             action_scale: vec![0.5],
             action_clip: 100.0,
             cube_side: 0.3,
+            near_keypoint_scale: None,
             velocity: None,
             output_gain: 1.0,
             seed: 7,
@@ -157,6 +160,9 @@ impl RandomBundle {
         write_safetensors(&dir.join("policy.safetensors"), &tensors);
         let mut extra =
             json!({"action_clip": self.action_clip, "keypoint_cube_side": self.cube_side});
+        if let Some(scale) = self.near_keypoint_scale {
+            extra["near_keypoint_scale"] = json!(scale);
+        }
         if let Some((r, limits)) = &self.velocity {
             let f = |v: f64| v.is_finite().then_some(v);
             extra["target_max_rate"] = match r.as_slice() {
