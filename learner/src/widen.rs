@@ -73,27 +73,23 @@ fn remap_last_dim(src: &Tensor, map: &[Option<usize>], fill: f64) -> Tensor {
     out
 }
 
-/// How a named tensor of the model or of its Adam moments widens: the column map it follows and
-/// the value of a new column, or `None` when it does not depend on the observation width.
+/// How a named tensor of the model, or the Adam moments of one (only trainable weights have
+/// them), widens: the column map it follows and the value of a new column, or `None` when it
+/// does not depend on the observation width.
 fn widening<'a>(
     name: &str,
     actor: &'a [Option<usize>],
     critic: &'a [Option<usize>],
-    adam: bool,
 ) -> Option<(&'a [Option<usize>], f64)> {
-    let (map, stat) = match name.split_once('.') {
-        Some(("actor", "0.weight")) => (actor, None),
-        Some(("critic", "0.weight")) => (critic, None),
-        Some(("actor_obs_norm", s)) => (actor, Some(s)),
-        Some(("critic_obs_norm", s)) => (critic, Some(s)),
-        _ => return None,
-    };
-    match (stat, adam) {
-        // A weight, or its Adam moments: a new input starts disconnected.
-        (None, _) => Some((map, 0.0)),
-        (Some("mean"), false) => Some((map, 0.0)),
-        (Some("var" | "std"), false) => Some((map, 1.0)),
-        // The sample count is one scalar for all columns.
+    match name.split_once('.') {
+        // A new input starts disconnected.
+        Some(("actor", "0.weight")) => Some((actor, 0.0)),
+        Some(("critic", "0.weight")) => Some((critic, 0.0)),
+        Some(("actor_obs_norm", "mean")) => Some((actor, 0.0)),
+        Some(("critic_obs_norm", "mean")) => Some((critic, 0.0)),
+        Some(("actor_obs_norm", "var" | "std")) => Some((actor, 1.0)),
+        Some(("critic_obs_norm", "var" | "std")) => Some((critic, 1.0)),
+        // Everything else, the normalisers' sample count (one scalar for all columns) included.
         _ => None,
     }
 }
@@ -121,11 +117,10 @@ pub fn widen_checkpoint(
     }
     let actor_map = column_map(actor.0, actor.1)?;
     let critic_map = column_map(critic.0, critic.1)?;
-    let widen =
-        |name: &str, t: &Tensor, adam: bool| match widening(name, &actor_map, &critic_map, adam) {
-            Some((map, fill)) => remap_last_dim(t, map, fill),
-            None => t.detach().copy(),
-        };
+    let widen = |name: &str, t: &Tensor| match widening(name, &actor_map, &critic_map) {
+        Some((map, fill)) => remap_last_dim(t, map, fill),
+        None => t.detach().copy(),
+    };
     let mut meta = ckpt.meta.clone();
     meta.model_dims = ModelDims {
         obs_dim: actor.1.dim(),
@@ -138,12 +133,12 @@ pub fn widen_checkpoint(
         model: ckpt
             .model
             .iter()
-            .map(|(n, t)| (n.clone(), widen(n, t, false)))
+            .map(|(n, t)| (n.clone(), widen(n, t)))
             .collect(),
         adam: ckpt
             .adam
             .iter()
-            .map(|(n, m, v)| (n.clone(), widen(n, m, true), widen(n, v, true)))
+            .map(|(n, m, v)| (n.clone(), widen(n, m), widen(n, v)))
             .collect(),
         env_state: ckpt.env_state.clone(),
     })
