@@ -7,6 +7,7 @@ use learner::cluster::RunConfig;
 use learner::eval::protocol::{eval_sim_config, MassSpec, Setup};
 use learner::model::ActorCritic;
 use sim_core::eval::{self, ArmRate, ArmRateConfig, Controller};
+use sim_core::task::observation::ObsGroup;
 use sim_core::task::PoseTrackingEnv;
 use tch::{Device, Kind, Tensor};
 
@@ -33,9 +34,14 @@ impl Controller for Diag<'_> {
             .copy_data(actions, n * ad);
         self.labels.resize(n * ad, 0.0);
         self.expert.act(env, &mut self.labels);
+        let at = env
+            .policy_layout()
+            .offset(ObsGroup::KeypointError)
+            .expect("the pose-tracking layout has the keypoint error");
         for i in 0..n {
             let o = &env.observations()[i * od..(i + 1) * od];
-            let kp = &o[od - 9..];
+            // By its offset: a layout with the near channel has that last, not the raw error.
+            let kp = &o[at..at + 9];
             let err = (0..3)
                 .map(|k| {
                     (kp[3 * k].powi(2) + kp[3 * k + 1].powi(2) + kp[3 * k + 2].powi(2)).sqrt()

@@ -789,16 +789,25 @@ fn arm_rate_tracks_alike_in_both_action_modes() {
 }
 
 /// Relabelling for imitation: the keypoint-error part written for the env's own command is the
-/// env's own observation, and the resolved-rate expert's label for a drawn command is the
-/// action it takes once that command is the env's.
+/// env's own observation, the resolved-rate expert's label for a drawn command is the action it
+/// takes once that command is the env's, and a relabelled row's near channel is the drawn
+/// command's (session 19: it was left as the env's own command's).
 #[test]
 fn arm_rate_relabels_consistently_with_the_env() {
+    relabel_consistently(None);
+    relabel_consistently(Some(0.02));
+}
+
+fn relabel_consistently(near: Option<f64>) {
     use rand::SeedableRng;
     use sim_core::eval::{ArmRate, ArmRateConfig, Controller, Relabel};
     use sim_core::task::config::ActionMode;
     let mut c = quiet_task();
     c.action_mode = ActionMode::target_velocity(1.8);
+    c.observations.near_keypoint_error = near;
     let mut env = make_env(&[TerrainKind::Flat], c, 4);
+    let layout = env.policy_layout().clone();
+    let raw_at = layout.offset(ObsGroup::KeypointError).unwrap();
     let (od, ad) = (env.obs_dim(), env.action_dim());
     let mut expert = ArmRate::new(4, ArmRateConfig::default());
     let mut actions = vec![0f32; 4 * ad];
@@ -817,6 +826,16 @@ fn arm_rate_relabels_consistently_with_the_env() {
             .relabel(&env, i, &mut rng, &mut row, &mut label)
             .expect("relabelled");
         assert_ne!(row, own);
+        if let Some(scale) = near {
+            let at = layout.offset(ObsGroup::KeypointErrorNear).unwrap();
+            let mut want = row[raw_at..raw_at + 9].to_vec();
+            sim_core::task::observation::keypoint_error_near(scale, &mut want);
+            assert_eq!(
+                row[at..at + 9],
+                want[..],
+                "env {i}: near channel not the drawn command's"
+            );
+        }
         env.set_target(i, target);
         expert.act(&env, &mut actions);
         let max_diff = label

@@ -280,6 +280,12 @@ mod tests {
             expect
         );
         let mut expect = train.clone();
+        expect.sim.task.observations.near_keypoint_error = Some(0.02);
+        assert_eq!(
+            RunConfig::from_file(&root.join("finetune/near_error.toml")).unwrap(),
+            expect
+        );
+        let mut expect = train.clone();
         let ActionMode::TargetVelocity { max_rate, .. } = train.sim.task.action_mode else {
             panic!("train.toml uses target-velocity actions");
         };
@@ -334,7 +340,7 @@ mod tests {
         );
         assert_eq!(
             std::fs::read_dir(root.join("finetune")).unwrap().count(),
-            10,
+            11,
             "a new fine-tune config needs its line here"
         );
     }

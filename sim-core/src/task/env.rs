@@ -14,7 +14,9 @@ use super::commands::sample_command;
 use super::config::{CommandMode, TaskConfig};
 use super::curriculum;
 use super::keypoints::{distances, keypoints, pose_error};
-use super::observation::{build, keypoint_error, ObsGroup, ObsInputs, ObsLayout};
+use super::observation::{
+    build, keypoint_error, keypoint_error_near, ObsGroup, ObsInputs, ObsLayout,
+};
 use super::rewards::{self, StepMeasures, NUM_TERMS};
 use super::workspace::Workspace;
 use crate::env::InitialStateBank;
@@ -340,7 +342,8 @@ impl PoseTrackingEnv {
         &self.shared.policy_layout
     }
 
-    /// Rewrites the keypoint-error part of env `i`'s policy observation row `obs` as if its
+    /// Rewrites the keypoint-error groups of env `i`'s policy observation row `obs` (the raw one
+    /// and, where the layout has it, the near channel) as if its
     /// command were `target` (env-world frame), for the state at hand: an expert's label for
     /// another command then pairs with the observation it belongs to (imitation's relabelling).
     pub fn observe_other_target(&self, i: usize, target: &Isometry3<f64>, obs: &mut [f32]) {
@@ -355,6 +358,17 @@ impl PoseTrackingEnv {
             &keypoints(target, side),
             &mut obs[at..at + 9],
         );
+        // The near channel is a function of the raw error: left as the env's own command's,
+        // a relabelled row would pair another command's raw error with this one's near one.
+        if let Some(near) = self
+            .shared
+            .policy_layout
+            .offset(ObsGroup::KeypointErrorNear)
+        {
+            obs.copy_within(at..at + 9, near);
+            let scale = self.shared.config.observations.near_keypoint_error;
+            keypoint_error_near(scale.unwrap_or(0.0), &mut obs[near..near + 9]);
+        }
     }
 
     /// Control steps into the current command (1 = the first step after it was set).
