@@ -343,9 +343,9 @@ impl PoseTrackingEnv {
     }
 
     /// Rewrites the keypoint-error groups of env `i`'s policy observation row `obs` (the raw one
-    /// and, where the layout has it, the near channel) as if its
-    /// command were `target` (env-world frame), for the state at hand: an expert's label for
-    /// another command then pairs with the observation it belongs to (imitation's relabelling).
+    /// and, where the layout has it, the near channel) as if its command were `target`
+    /// (env-world frame), for the state at hand: an expert's label for another command then
+    /// pairs with the observation it belongs to (imitation's relabelling).
     pub fn observe_other_target(&self, i: usize, target: &Isometry3<f64>, obs: &mut [f32]) {
         let Some(at) = self.shared.policy_layout.offset(ObsGroup::KeypointError) else {
             return;
