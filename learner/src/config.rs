@@ -174,6 +174,22 @@ pub struct PpoConfig {
     pub adam_beta1: f64,
     pub adam_beta2: f64,
     pub adam_eps: f64,
+    /// λ of an imitation term beside the PPO loss, on the expert-labelled near-command states
+    /// `wbc pretrain` saved in the run directory ([`crate::anchor`]); 0 (the default): off.
+    /// Left out of the serialised config while 0, so configs without it keep their hash.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub imitation_coef: f64,
+    /// Actor updates after the warm-up over which λ falls linearly to 0; 0: λ stays constant.
+    #[serde(skip_serializing_if = "is_zero_u64")]
+    pub imitation_decay_updates: u64,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
+}
+
+fn is_zero_u64(x: &u64) -> bool {
+    *x == 0
 }
 
 impl Default for PpoConfig {
@@ -203,6 +219,8 @@ impl Default for PpoConfig {
             adam_beta1: 0.9,
             adam_beta2: 0.999,
             adam_eps: 1e-8,
+            imitation_coef: 0.0,
+            imitation_decay_updates: 0,
         }
     }
 }
@@ -278,7 +296,30 @@ impl PpoConfig {
             || "ppo.adam_beta1 and ppo.adam_beta2 must be in [0, 1)".into(),
         )?;
         check(self.adam_eps > 0.0, || "ppo.adam_eps must be > 0".into())?;
+        check(
+            self.imitation_coef >= 0.0 && self.imitation_coef.is_finite(),
+            || {
+                format!(
+                    "ppo.imitation_coef must be finite and >= 0, got {}",
+                    self.imitation_coef
+                )
+            },
+        )?;
         Ok(())
+    }
+
+    /// λ of the imitation term in the update that follows `num_updates` completed ones: 0
+    /// during the actor's warm-up (only the critic learns then), then `imitation_coef`,
+    /// falling linearly to 0 over `imitation_decay_updates` if that is set.
+    pub fn imitation_weight(&self, num_updates: u64) -> f64 {
+        if num_updates < self.actor_warmup_updates {
+            return 0.0;
+        }
+        if self.imitation_decay_updates == 0 {
+            return self.imitation_coef;
+        }
+        let done = (num_updates - self.actor_warmup_updates) as f64;
+        self.imitation_coef * (1.0 - done / self.imitation_decay_updates as f64).max(0.0)
     }
 
     /// Samples per mini-batch for a rollout of `num_envs` environments. Like rsl_rl, the
@@ -487,5 +528,30 @@ mod tests {
         b.ppo.lam = 0.9;
         assert_ne!(a.hash(), b.hash());
         assert_eq!(TrainConfig::from_json(&a.to_json()).unwrap(), a);
+    }
+
+    /// λ is 0 in the warm-up, then the coefficient, falling linearly to 0 over the decay; the
+    /// term's fields stay out of configs that do not use it (their hashes do not move).
+    #[test]
+    fn imitation_weight_schedule_and_serialisation() {
+        let mut p = PpoConfig {
+            imitation_coef: 0.8,
+            actor_warmup_updates: 10,
+            ..PpoConfig::default()
+        };
+        let w = |p: &PpoConfig, u| p.imitation_weight(u);
+        assert_eq!((w(&p, 0), w(&p, 9), w(&p, 10), w(&p, 500)), (0.0, 0.0, 0.8, 0.8));
+        p.imitation_decay_updates = 100;
+        assert_eq!(w(&p, 10), 0.8);
+        assert!((w(&p, 60) - 0.4).abs() < 1e-12);
+        assert_eq!((w(&p, 110), w(&p, 200)), (0.0, 0.0));
+        let off = TrainConfig::default().to_json();
+        assert!(!off.contains("imitation"), "{off}");
+        let mut on = TrainConfig::default();
+        on.ppo.imitation_coef = 0.5;
+        assert!(on.to_json().contains("imitation_coef"));
+        assert_eq!(TrainConfig::from_json(&on.to_json()).unwrap(), on);
+        on.ppo.imitation_coef = -1.0;
+        assert!(format!("{}", on.validate().unwrap_err()).contains("ppo.imitation_coef"));
     }
 }

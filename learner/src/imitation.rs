@@ -19,6 +19,8 @@
 //! observation holds it, so a state 1 cm off counts as much as it should.
 //! `expert_share` < 1 starts the β schedule lower, for a policy already trained (`wbc pretrain
 //! --init`) whose own states are the ones to label.
+//! `anchor_rows` > 0 keeps that many of the newest rows nearer than `near_distance` as an
+//! [`ImitationAnchor`], the rows of the imitation term PPO may keep beside its loss.
 
 use std::time::Instant;
 
@@ -29,6 +31,7 @@ use sim_core::eval::Relabel;
 use sim_core::task::{EpisodeEnd, ObsGroup, PoseTrackingEnv};
 use tch::{Device, Kind, Tensor};
 
+use crate::anchor::ImitationAnchor;
 use crate::error::{Error, Result};
 use crate::model::Policy;
 use crate::optim::Adam;
@@ -56,6 +59,8 @@ pub struct ImitationConfig {
     pub near_weight: f64,
     /// Mean keypoint distance [m] below which rows weigh more than 1.
     pub near_distance: f64,
+    /// The newest rows nearer than `near_distance` to keep as an [`ImitationAnchor`] (0: none).
+    pub anchor_rows: usize,
     pub seed: u64,
 }
 
@@ -73,6 +78,7 @@ impl Default for ImitationConfig {
             expert_share: 1.0,
             near_weight: 1.0,
             near_distance: 0.15,
+            anchor_rows: 0,
             seed: 0,
         }
     }
@@ -166,17 +172,14 @@ impl NearWeight {
     fn at(&self, d: f64) -> f32 {
         (self.near_distance / d.max(1e-9)).clamp(1.0, self.near_weight) as f32
     }
-
-    fn of(&self, obs: &[f32]) -> f32 {
-        self.at(self.distance(obs))
-    }
 }
 
-/// A fixed-capacity ring of (observation, expert action, loss weight) rows.
+/// A fixed-capacity ring of (observation, expert action, loss weight, keypoint distance) rows.
 struct Dataset {
     obs: Vec<f32>,
     act: Vec<f32>,
     weight: Vec<f32>,
+    distance: Vec<f32>,
     obs_dim: usize,
     act_dim: usize,
     capacity: usize,
@@ -190,6 +193,7 @@ impl Dataset {
             obs: Vec::new(),
             act: Vec::new(),
             weight: Vec::new(),
+            distance: Vec::new(),
             obs_dim,
             act_dim,
             capacity,
@@ -198,19 +202,21 @@ impl Dataset {
         }
     }
 
-    /// Adds a row; returns its ring position.
-    fn push(&mut self, obs: &[f32], act: &[f32], weight: f32) -> i64 {
+    /// Adds a row at mean keypoint distance `distance`; returns its ring position.
+    fn push(&mut self, obs: &[f32], act: &[f32], weight: f32, distance: f64) -> i64 {
         let (od, ad) = (self.obs_dim, self.act_dim);
         let at = self.next as i64;
         if self.len < self.capacity {
             self.obs.extend_from_slice(obs);
             self.act.extend_from_slice(act);
             self.weight.push(weight);
+            self.distance.push(distance as f32);
             self.len += 1;
         } else {
             self.obs[self.next * od..(self.next + 1) * od].copy_from_slice(obs);
             self.act[self.next * ad..(self.next + 1) * ad].copy_from_slice(act);
             self.weight[self.next] = weight;
+            self.distance[self.next] = distance as f32;
         }
         self.next = (self.next + 1) % self.capacity;
         at
@@ -229,6 +235,37 @@ impl Dataset {
             Tensor::from_slice(&self.weight).to_device(device),
         )
     }
+}
+
+impl Dataset {
+    /// The newest `max_rows` rows nearer than `near_distance`, with their weights; None if
+    /// there are none.
+    fn near_anchor(&self, near_distance: f64, max_rows: usize) -> Result<Option<ImitationAnchor>> {
+        let newest_first = (1..=self.len).map(|k| (self.next + self.capacity - k) % self.capacity);
+        let rows: Vec<i64> = newest_first
+            .filter(|&i| (self.distance[i] as f64) < near_distance)
+            .take(max_rows)
+            .map(|i| i as i64)
+            .collect();
+        if rows.is_empty() {
+            return Ok(None);
+        }
+        let (obs, act, weight) = self.tensors(Device::Cpu);
+        let rows = Tensor::from_slice(&rows);
+        ImitationAnchor::new(
+            obs.index_select(0, &rows),
+            act.index_select(0, &rows),
+            weight.index_select(0, &rows),
+        )
+        .map(Some)
+    }
+}
+
+/// What [`imitate`] leaves: each round's figures and, with `anchor_rows` > 0, the anchor.
+#[derive(Debug)]
+pub struct Imitated {
+    pub rounds: Vec<RoundStats>,
+    pub anchor: Option<ImitationAnchor>,
 }
 
 fn mse(policy: &Policy, obs: &Tensor, act: &Tensor) -> f64 {
@@ -256,7 +293,7 @@ pub fn imitate(
     policy: &Policy,
     config: &ImitationConfig,
     mut on_round: impl FnMut(&RoundStats),
-) -> Result<Vec<RoundStats>> {
+) -> Result<Imitated> {
     config.validate()?;
     let (n, od, ad) = (env.num_envs(), env.obs_dim(), env.action_dim());
     if config.relabels > 0
@@ -350,7 +387,7 @@ pub fn imitate(
                     self_labelled += 1;
                     &own[rows]
                 };
-                let at = data.push(row, label, near.at(d));
+                let at = data.push(row, label, near.at(d), d);
                 visited.push(at);
                 if d < config.near_distance {
                     visited_near.push(at);
@@ -361,7 +398,8 @@ pub fn imitate(
                         .relabel(env, i, &mut rng, &mut other_obs, &mut other_label)
                         .is_some()
                     {
-                        data.push(&other_obs, &other_label, near.of(&other_obs));
+                        let d = near.distance(&other_obs);
+                        data.push(&other_obs, &other_label, near.at(d), d);
                     }
                 }
             }
@@ -438,7 +476,14 @@ pub fn imitate(
         on_round(&stats);
         history.push(stats);
     }
-    Ok(history)
+    let anchor = match config.anchor_rows {
+        0 => None,
+        max => data.near_anchor(config.near_distance, max)?,
+    };
+    Ok(Imitated {
+        rounds: history,
+        anchor,
+    })
 }
 
 #[cfg(test)]
@@ -451,7 +496,7 @@ mod tests {
     fn ring_keeps_the_newest_rows_where_push_says() {
         let mut d = Dataset::new(1, 1, 3);
         let at: Vec<i64> = (0..5)
-            .map(|v| d.push(&[v as f32], &[-(v as f32)], 1.0 + v as f32))
+            .map(|v| d.push(&[v as f32], &[-(v as f32)], 1.0 + v as f32, v as f64))
             .collect();
         assert_eq!(at, vec![0, 1, 2, 0, 1]);
         let (obs, act, w) = d.tensors(Device::Cpu);
@@ -463,6 +508,26 @@ mod tests {
         assert_eq!(values(&act, &at[4..]), vec![-4.0]);
         let w = Vec::<f32>::try_from(&w).unwrap();
         assert_eq!(w, vec![4.0, 5.0, 3.0]);
+    }
+
+    /// The anchor takes the newest rows nearer than the bound, newest first, up to the cap.
+    #[test]
+    fn near_anchor_keeps_the_newest_near_rows() {
+        let mut d = Dataset::new(1, 1, 4);
+        // Distances 0.1, 0.5, 0.2, 0.05, 0.3, 0.15: the ring ends holding rows 2..6.
+        for (v, dist) in [0.1, 0.5, 0.2, 0.05, 0.3, 0.15].into_iter().enumerate() {
+            d.push(&[v as f32], &[10.0 + v as f32], 1.0 + v as f32, dist);
+        }
+        let obs_of = |a: &ImitationAnchor| Vec::<f32>::try_from(a.tensors().0.view([-1])).unwrap();
+        let two = d.near_anchor(0.25, 2).unwrap().unwrap();
+        assert_eq!(obs_of(&two), vec![5.0, 3.0], "the newest two under 0.25");
+        let all = d.near_anchor(0.25, 10).unwrap().unwrap();
+        // Rows 0 and 1 were overwritten; row 4 is too far.
+        assert_eq!(obs_of(&all), vec![5.0, 3.0, 2.0]);
+        let (_, act, w) = all.tensors();
+        assert_eq!(Vec::<f32>::try_from(act.view([-1])).unwrap(), vec![15.0, 13.0, 12.0]);
+        assert_eq!(Vec::<f32>::try_from(w).unwrap(), vec![6.0, 4.0, 3.0]);
+        assert!(d.near_anchor(0.01, 10).unwrap().is_none());
     }
 
     /// The weight is near_distance / d between 1 and near_weight, `d` the mean of the three
@@ -485,9 +550,9 @@ mod tests {
         };
         let close = |a: f64, b: f64| (a - b).abs() < 1e-5;
         assert!(close(w.distance(&row([0.01, 0.02, 0.03])), 0.02));
-        assert!(close(w.of(&row([0.03, 0.03, 0.03])) as f64, 5.0));
-        assert_eq!(w.of(&row([0.3, 0.4, 0.5])), 1.0);
-        assert_eq!(w.of(&row([0.0, 0.001, 0.0])), 10.0);
+        assert!(close(w.at(w.distance(&row([0.03, 0.03, 0.03]))) as f64, 5.0));
+        assert_eq!(w.at(w.distance(&row([0.3, 0.4, 0.5]))), 1.0);
+        assert_eq!(w.at(w.distance(&row([0.0, 0.001, 0.0]))), 10.0);
     }
 
     /// With unit weights the weighted loss is the plain MSE; a row weighted k times counts as

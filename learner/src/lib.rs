@@ -13,6 +13,7 @@
 //!   small tasks used by the tests and the `ppo-demo` example.
 //!
 //! The learner does not depend on the simulator or the transport.
+pub mod anchor;
 pub mod checkpoint;
 pub mod cluster;
 pub mod config;

@@ -8,13 +8,18 @@
 //!    new log π(a|s), V(s), entropy; KL(behaviour ‖ new) → adapt the learning rate; clipped
 //!    surrogate + c_v · clipped value loss − c_e · entropy; backward; clip; Adam step;
 //! 4. merge the rollout into the observation normalisers (after the update, as rsl_rl does).
+//!
+//! With `ppo.imitation_coef` > 0 each mini-batch's loss also carries λ · L_im on as many rows
+//! drawn from the expert's near-command states ([`crate::anchor`]).
 use std::collections::{BTreeMap, HashMap};
 use std::time::Instant;
 
+use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use tch::{Kind, Tensor};
 
+use crate::anchor::ImitationAnchor;
 use crate::checkpoint::{Checkpoint, CheckpointMeta, CHECKPOINT_FORMAT_VERSION};
 use crate::config::{LrSchedule, PpoConfig, TrainConfig};
 use crate::error::{Error, Result};
@@ -113,6 +118,12 @@ pub struct UpdateStats {
     pub step_learning_rate_mean: f64,
     pub step_learning_rate_max: f64,
     pub mean_action_std: f64,
+    /// Mean imitation loss L_im over mini-batches (before λ); 0 when the term is off.
+    #[serde(default)]
+    pub imitation_loss: f64,
+    /// λ of this update (0 when off or during the actor's warm-up).
+    #[serde(default)]
+    pub imitation_coef: f64,
     pub num_mini_batches: usize,
     pub timings: UpdateTimings,
 }
@@ -130,6 +141,8 @@ pub struct Ppo {
     rng: ChaCha8Rng,
     actor_params: Vec<(String, Tensor)>,
     critic_params: Vec<(String, Tensor)>,
+    /// Rows of the imitation term (`ppo.imitation_coef`).
+    anchor: Option<ImitationAnchor>,
 }
 
 impl Ppo {
@@ -156,7 +169,24 @@ impl Ppo {
             rng: rng::stream(config.seed, rng::Stream::Minibatch),
             actor_params,
             critic_params,
+            anchor: None,
         })
+    }
+
+    /// Gives the imitation term its rows (on the model's device); it must fit the policy.
+    pub fn set_imitation_anchor(&mut self, anchor: ImitationAnchor) -> Result<()> {
+        let d = self.model.dims;
+        if (anchor.obs_dim(), anchor.action_dim()) != (d.obs_dim, d.action_dim) {
+            return Err(Error::Data(format!(
+                "imitation anchor rows are {}→{}, the policy {}→{}",
+                anchor.obs_dim(),
+                anchor.action_dim(),
+                d.obs_dim,
+                d.action_dim
+            )));
+        }
+        self.anchor = Some(anchor);
+        Ok(())
     }
 
     /// Applies `model.noise_std_override` if set: every action dimension's std becomes that
@@ -339,6 +369,17 @@ impl Ppo {
         let mut n_mb = 0usize;
         let (mut lr_sum, mut lr_max) = (0f64, 0f64);
         let actor_frozen = self.num_updates < cfg.actor_warmup_updates;
+        let lambda = cfg.imitation_weight(self.num_updates);
+        let anchor_rows = match (&self.anchor, lambda > 0.0) {
+            (Some(a), true) => a.len(),
+            (None, true) => {
+                return Err(Error::Config(
+                    "ppo.imitation_coef > 0 but no imitation anchor is loaded".into(),
+                ))
+            }
+            (_, false) => 0,
+        };
+        let mut imitation_sum = 0f64;
         for epoch in 0..cfg.num_learning_epochs {
             if epoch > 0 && cfg.reshuffle_each_epoch {
                 perm = self.permutation(batch as usize, rollout.device());
@@ -392,7 +433,17 @@ impl Ppo {
                     cfg.clip_param,
                     cfg.use_clipped_value_loss,
                 );
-                let loss = &surrogate + &v_loss * cfg.value_loss_coef - &entropy * cfg.entropy_coef;
+                let mut loss =
+                    &surrogate + &v_loss * cfg.value_loss_coef - &entropy * cfg.entropy_coef;
+                if let (Some(anchor), true) = (&self.anchor, anchor_rows > 0) {
+                    let rows: Vec<i64> = (0..mb_size)
+                        .map(|_| self.rng.random_range(0..anchor_rows) as i64)
+                        .collect();
+                    let rows = Tensor::from_slice(&rows).to_device(rollout.device());
+                    let im = anchor.loss(&self.model.policy, &rows);
+                    imitation_sum += im.double_value(&[]);
+                    loss = loss + im * lambda;
+                }
                 let t2 = Instant::now();
 
                 self.optimizer.zero_grad();
@@ -471,6 +522,8 @@ impl Ppo {
             step_learning_rate_mean: lr_sum / k,
             step_learning_rate_max: lr_max,
             mean_action_std: self.model.policy.std().mean(Kind::Float).double_value(&[]),
+            imitation_loss: imitation_sum / k,
+            imitation_coef: lambda,
             num_mini_batches: n_mb,
             timings: UpdateTimings {
                 finish_s: t5.elapsed().as_secs_f64(),

@@ -75,10 +75,13 @@ fn dagger_fits_the_policy_to_the_expert_on_its_own_states() {
         expert_share: 1.0,
         near_weight: 1.0,
         near_distance: 0.15,
+        anchor_rows: 0,
         seed: 3,
     };
     let mut seen = 0;
-    let stats = imitate(&mut env, &mut expert, &model.policy, &c, |_| seen += 1).unwrap();
+    let stats = imitate(&mut env, &mut expert, &model.policy, &c, |_| seen += 1)
+        .unwrap()
+        .rounds;
     assert_eq!(seen, 3);
     let betas: Vec<f64> = stats.iter().map(|s| s.expert_fraction).collect();
     assert_eq!(betas, [1.0, 0.5, 0.25]);
@@ -102,7 +105,9 @@ fn dagger_fits_the_policy_to_the_expert_on_its_own_states() {
         epochs: 1,
         ..c
     };
-    let stats = imitate(&mut env, &mut expert, &model.policy, &small, |_| {}).unwrap();
+    let stats = imitate(&mut env, &mut expert, &model.policy, &small, |_| {})
+        .unwrap()
+        .rounds;
     assert_eq!(stats[0].samples, 100);
     assert_eq!(stats[0].env_steps, 40 * 8);
 
@@ -113,10 +118,28 @@ fn dagger_fits_the_policy_to_the_expert_on_its_own_states() {
         near_weight: 8.0,
         ..c
     };
-    let stats = imitate(&mut env, &mut expert, &model.policy, &weighted, |_| {}).unwrap();
+    let done = imitate(&mut env, &mut expert, &model.policy, &weighted, |_| {}).unwrap();
+    assert!(done.anchor.is_none(), "anchor_rows 0 keeps none");
+    let stats = done.rounds;
     let betas: Vec<f64> = stats.iter().map(|s| s.expert_fraction).collect();
     assert_eq!(betas, [0.5, 0.25]);
     assert!(stats.iter().all(|s| (0.0..=1.0).contains(&s.near_fraction)));
+
+    // The anchor: at most `anchor_rows` rows, all nearer than `near_distance`, as wide as the
+    // policy's observation, their weights those the regression used (> 1 under the bound).
+    let anchored = ImitationConfig {
+        rounds: 1,
+        near_distance: 10.0,
+        anchor_rows: 50,
+        ..weighted
+    };
+    let anchor = imitate(&mut env, &mut expert, &model.policy, &anchored, |_| {})
+        .unwrap()
+        .anchor
+        .expect("every row is nearer than 10 m");
+    assert_eq!((anchor.len(), anchor.obs_dim(), anchor.action_dim()), (50, od, ad));
+    let w = Vec::<f32>::try_from(anchor.tensors().2).unwrap();
+    assert!(w.iter().all(|&w| w > 1.0 && w <= 8.0), "{w:?}");
 
     let bad = ImitationConfig {
         mini_batch: 0,
@@ -155,13 +178,16 @@ fn an_untrusted_expert_leaves_the_policy_to_itself() {
         expert_share: 0.0,
         near_weight: 1.0,
         near_distance: 0.15,
+        anchor_rows: 0,
         seed: 5,
     };
     let mut nobody = LinearExpert {
         w: w.clone(),
         distrust: n,
     };
-    let stats = imitate(&mut env, &mut nobody, &model.policy, &c, |_| {}).unwrap();
+    let stats = imitate(&mut env, &mut nobody, &model.policy, &c, |_| {})
+        .unwrap()
+        .rounds;
     assert!(stats.iter().all(|s| s.self_labelled_fraction == 1.0));
     assert!(stats.iter().all(|s| s.mse_new_states < 1e-10), "{stats:?}");
     let moved = (model.policy.act_inference(&probe) - &before)
@@ -171,7 +197,9 @@ fn an_untrusted_expert_leaves_the_policy_to_itself() {
     assert!(moved < 1e-6, "the self-labelled policy moved by {moved}");
 
     let mut half = LinearExpert { w, distrust: n / 2 };
-    let stats = imitate(&mut env, &mut half, &model.policy, &c, |_| {}).unwrap();
+    let stats = imitate(&mut env, &mut half, &model.policy, &c, |_| {})
+        .unwrap()
+        .rounds;
     assert!(stats.iter().all(|s| s.self_labelled_fraction == 0.5));
     let moved = (model.policy.act_inference(&probe) - &before)
         .abs()
@@ -211,6 +239,7 @@ fn pretrain_cli_starts_a_run_and_refuses_to_overwrite_one() {
             .arg(dir)
             .args([
                 "--envs", "4", "--rounds", "2", "--steps", "10", "--epochs", "1",
+                "--anchor-rows", "0",
             ])
             .output()
             .unwrap()
@@ -222,6 +251,10 @@ fn pretrain_cli_starts_a_run_and_refuses_to_overwrite_one() {
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("pretrain.json")).unwrap()).unwrap();
     assert_eq!(report["rounds"].as_array().unwrap().len(), 2);
+    assert!(
+        !dir.join("imitation_near.safetensors").exists(),
+        "--anchor-rows 0 keeps no rows"
+    );
 
     let again = run(&dir);
     assert!(!again.status.success());

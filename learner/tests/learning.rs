@@ -249,3 +249,63 @@ fn actor_warmup_updates_step_the_critic_alone() {
         }
     }
 }
+
+/// `ppo.imitation_coef`: the imitation term pulls the policy's mean toward its rows' labels
+/// while PPO trains. Eight iterations on the point mass with λ = 1 leave the mean far nearer
+/// the labels than the same run with λ = 0; λ is 0 during the actor's warm-up and a run that
+/// asks for the term without rows is refused.
+#[test]
+fn the_imitation_term_pulls_the_mean_toward_its_labels() {
+    use learner::anchor::ImitationAnchor;
+    use tch::Kind;
+    tch::set_num_threads(1);
+    tch::manual_seed(9);
+    let env = PointMass::new(64, 4);
+    let s = env.spec();
+    let rows = 512;
+    let obs = Tensor::randn([rows, s.obs_dim as i64], (Kind::Float, Device::Cpu));
+    // Labels a point-mass policy would not learn by itself: a fixed push along every axis.
+    let act = Tensor::full([rows, s.action_dim as i64], 0.7, (Kind::Float, Device::Cpu));
+    let anchor = || {
+        ImitationAnchor::new(
+            obs.shallow_clone(),
+            act.shallow_clone(),
+            Tensor::ones([rows], (Kind::Float, Device::Cpu)),
+        )
+        .unwrap()
+    };
+    let label_error = |p: &learner::Policy| {
+        tch::no_grad(|| (p.action_mean(&obs) - &act).square().mean(Kind::Float)).double_value(&[])
+    };
+    let run = |coef: f64| {
+        let mut cfg = common::small_config(4);
+        cfg.ppo.imitation_coef = coef;
+        cfg.ppo.actor_warmup_updates = 1;
+        let mut runner = OnPolicyRunner::new(PointMass::new(64, 4), cfg, None).unwrap();
+        let before = label_error(&runner.ppo.model.policy);
+        if coef > 0.0 {
+            runner.ppo.set_imitation_anchor(anchor()).unwrap();
+        }
+        let mut logs = Vec::new();
+        runner.learn(8, |l| logs.push(l.update.clone())).unwrap();
+        (before, label_error(&runner.ppo.model.policy), logs)
+    };
+    let (before, off, _) = run(0.0);
+    let (_, on, logs) = run(1.0);
+    eprintln!("label MSE: start {before:.4}, lambda 0 {off:.4}, lambda 1 {on:.4}");
+    assert!(on < 0.25 * off && on < 0.25 * before, "{before} / {off} / {on}");
+    assert_eq!(logs[0].imitation_coef, 0.0, "warm-up: the critic alone");
+    assert_eq!(logs[0].imitation_loss, 0.0);
+    assert!(logs[1..].iter().all(|u| u.imitation_coef == 1.0));
+    assert!(
+        logs[7].imitation_loss < 0.5 * logs[1].imitation_loss,
+        "{:?}",
+        logs.iter().map(|u| u.imitation_loss).collect::<Vec<_>>()
+    );
+
+    let mut cfg = common::small_config(4);
+    cfg.ppo.imitation_coef = 1.0;
+    let mut runner = OnPolicyRunner::new(PointMass::new(8, 4), cfg, None).unwrap();
+    let err = runner.learn(1, |_| {}).unwrap_err();
+    assert!(err.to_string().contains("no imitation anchor"), "{err}");
+}

@@ -137,6 +137,11 @@ enum Cmd {
         /// The orientation bound of --trust-pos [deg].
         #[arg(long, default_value_t = 180.0, requires = "trust_pos")]
         trust_rot: f64,
+        /// Keep this many of the newest labelled rows nearer than --near-distance in the run
+        /// directory (imitation_near.safetensors, ~300 B a row): the rows of the imitation
+        /// term `ppo.imitation_coef` adds beside PPO's loss. 0: write none.
+        #[arg(long, default_value_t = 500_000)]
+        anchor_rows: usize,
     },
     /// Start a run from a checkpoint trained on fewer observation groups (e.g. to add joint
     /// velocities to a trained policy). The new inputs get zero weights, so the widened policy
@@ -422,7 +427,7 @@ fn pretrain(
         "pretraining: {} rounds x {} steps x {envs} envs, DAgger of the {name} expert",
         imitation.rounds, imitation.steps_per_round
     );
-    let rounds = learner::imitation::imitate(
+    let imitated = learner::imitation::imitate(
         &mut env,
         expert.as_mut(),
         &ppo.model.policy,
@@ -449,6 +454,7 @@ fn pretrain(
             )
         },
     )?;
+    let rounds = imitated.rounds;
     ppo.num_updates = 0;
     let mut ckpt = ppo.checkpoint(&config.train, 0)?;
     ckpt.meta.total_env_steps = init_env_steps + rounds.last().map_or(0, |r| r.env_steps);
@@ -466,6 +472,15 @@ fn pretrain(
             "rounds": rounds,
         }))?,
     )?;
+    if let Some(anchor) = &imitated.anchor {
+        let path = run_dir.join(learner::anchor::ImitationAnchor::FILE);
+        anchor.save(&path)?;
+        eprintln!(
+            "wrote {} ({} near-command rows for ppo.imitation_coef)",
+            path.display(),
+            anchor.len()
+        );
+    }
     let path = mgr.save(&ckpt)?;
     eprintln!(
         "wrote {} (iteration 0); continue with `wbc train --local --run-dir {}`",
@@ -543,6 +558,7 @@ fn main() -> Result<()> {
             near_distance,
             trust_pos,
             trust_rot,
+            anchor_rows,
         } => {
             let config = load_config(&run)?;
             let imitation = learner::imitation::ImitationConfig {
@@ -555,6 +571,7 @@ fn main() -> Result<()> {
                 expert_share,
                 near_weight,
                 near_distance,
+                anchor_rows,
                 seed: config.train.seed,
                 ..Default::default()
             };

@@ -286,6 +286,12 @@ mod tests {
             expect
         );
         let mut expect = train.clone();
+        expect.train.ppo.imitation_coef = 0.5;
+        assert_eq!(
+            RunConfig::from_file(&root.join("finetune/imitation_anchor.toml")).unwrap(),
+            expect
+        );
+        let mut expect = train.clone();
         let ActionMode::TargetVelocity { max_rate, .. } = train.sim.task.action_mode else {
             panic!("train.toml uses target-velocity actions");
         };
@@ -340,7 +346,7 @@ mod tests {
         );
         assert_eq!(
             std::fs::read_dir(root.join("finetune")).unwrap().count(),
-            11,
+            12,
             "a new fine-tune config needs its line here"
         );
     }

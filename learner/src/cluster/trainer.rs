@@ -16,6 +16,7 @@ use wbc_net::Chunk;
 
 use super::config::{Mode, RunConfig};
 use super::service::{Shared, SlotState};
+use crate::anchor::ImitationAnchor;
 use crate::checkpoint::{Checkpoint, CheckpointManager};
 use crate::error::{Error, Result};
 use crate::model::{ModelDims, Policy};
@@ -98,6 +99,20 @@ impl Trainer {
             tracing::info!(path = %path.display(), iteration, "resumed from checkpoint");
         }
         ppo.apply_noise_std_override()?;
+        if config.train.ppo.imitation_coef > 0.0 {
+            let path = run_dir.join(ImitationAnchor::FILE);
+            if !path.exists() {
+                return Err(Error::Config(format!(
+                    "ppo.imitation_coef > 0 needs {}, which `wbc pretrain` writes into the run \
+                     directory it starts (its --anchor-rows > 0)",
+                    path.display()
+                )));
+            }
+            let anchor =
+                ImitationAnchor::load(&path, ppo.model.device(), d.obs_dim, d.action_dim)?;
+            tracing::info!(rows = anchor.len(), path = %path.display(), "imitation anchor loaded");
+            ppo.set_imitation_anchor(anchor)?;
+        }
         shared.iteration.store(iteration, Ordering::Relaxed);
         let events = match EventWriter::create(&run_dir.join("tb")) {
             Ok(w) => Some(w),
@@ -356,6 +371,14 @@ impl Trainer {
             ("perf/actors", chunks.len() as f64),
         ] {
             report.stats.insert(k.into(), v);
+        }
+        if self.config.train.ppo.imitation_coef > 0.0 {
+            report
+                .stats
+                .insert("loss/imitation".into(), update.imitation_loss);
+            report
+                .stats
+                .insert("policy/imitation_coef".into(), update.imitation_coef);
         }
         self.log(&report, stale);
         let every = self.config.train.runner.save_interval.max(1);
