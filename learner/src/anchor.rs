@@ -105,9 +105,8 @@ impl ImitationAnchor {
         let (mut t, _) = tensor_io::from_safetensors(&bytes, device)
             .map_err(|e| Error::Data(format!("{}: {e}", path.display())))?;
         let mut take = |name: &str| {
-            t.remove(name).ok_or_else(|| {
-                Error::Data(format!("{}: no tensor named {name:?}", path.display()))
-            })
+            t.remove(name)
+                .ok_or_else(|| Error::Data(format!("{}: no tensor named {name:?}", path.display())))
         };
         let anchor = Self::new(take("obs")?, take("act")?, take("weight")?)
             .map_err(|e| Error::Data(format!("{}: {e}", path.display())))?;
@@ -168,7 +167,10 @@ mod tests {
             Tensor::from_slice(&[3f32, 1.0]),
         )
         .unwrap();
-        let got = tch::no_grad(|| a.loss(&p, &Tensor::from_slice(&[0i64, 1])).double_value(&[]));
+        let got = tch::no_grad(|| {
+            a.loss(&p, &Tensor::from_slice(&[0i64, 1]))
+                .double_value(&[])
+        });
         let mu = Vec::<f32>::try_from(tch::no_grad(|| p.action_mean(&obs)).view([-1])).unwrap();
         let act = Vec::<f32>::try_from(act.view([-1])).unwrap();
         let row = |i: usize| {

@@ -540,7 +540,10 @@ mod tests {
             ..PpoConfig::default()
         };
         let w = |p: &PpoConfig, u| p.imitation_weight(u);
-        assert_eq!((w(&p, 0), w(&p, 9), w(&p, 10), w(&p, 500)), (0.0, 0.0, 0.8, 0.8));
+        assert_eq!(
+            (w(&p, 0), w(&p, 9), w(&p, 10), w(&p, 500)),
+            (0.0, 0.0, 0.8, 0.8)
+        );
         p.imitation_decay_updates = 100;
         assert_eq!(w(&p, 10), 0.8);
         assert!((w(&p, 60) - 0.4).abs() < 1e-12);

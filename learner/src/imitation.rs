@@ -525,7 +525,10 @@ mod tests {
         // Rows 0 and 1 were overwritten; row 4 is too far.
         assert_eq!(obs_of(&all), vec![5.0, 3.0, 2.0]);
         let (_, act, w) = all.tensors();
-        assert_eq!(Vec::<f32>::try_from(act.view([-1])).unwrap(), vec![15.0, 13.0, 12.0]);
+        assert_eq!(
+            Vec::<f32>::try_from(act.view([-1])).unwrap(),
+            vec![15.0, 13.0, 12.0]
+        );
         assert_eq!(Vec::<f32>::try_from(w).unwrap(), vec![6.0, 4.0, 3.0]);
         assert!(d.near_anchor(0.01, 10).unwrap().is_none());
     }
@@ -550,7 +553,10 @@ mod tests {
         };
         let close = |a: f64, b: f64| (a - b).abs() < 1e-5;
         assert!(close(w.distance(&row([0.01, 0.02, 0.03])), 0.02));
-        assert!(close(w.at(w.distance(&row([0.03, 0.03, 0.03]))) as f64, 5.0));
+        assert!(close(
+            w.at(w.distance(&row([0.03, 0.03, 0.03]))) as f64,
+            5.0
+        ));
         assert_eq!(w.at(w.distance(&row([0.3, 0.4, 0.5]))), 1.0);
         assert_eq!(w.at(w.distance(&row([0.0, 0.001, 0.0]))), 10.0);
     }

@@ -442,7 +442,7 @@ impl Ppo {
                     let rows = Tensor::from_slice(&rows).to_device(rollout.device());
                     let im = anchor.loss(&self.model.policy, &rows);
                     imitation_sum += im.double_value(&[]);
-                    loss = loss + im * lambda;
+                    loss += im * lambda;
                 }
                 let t2 = Instant::now();
 

@@ -137,7 +137,10 @@ fn dagger_fits_the_policy_to_the_expert_on_its_own_states() {
         .unwrap()
         .anchor
         .expect("every row is nearer than 10 m");
-    assert_eq!((anchor.len(), anchor.obs_dim(), anchor.action_dim()), (50, od, ad));
+    assert_eq!(
+        (anchor.len(), anchor.obs_dim(), anchor.action_dim()),
+        (50, od, ad)
+    );
     let w = Vec::<f32>::try_from(anchor.tensors().2).unwrap();
     assert!(w.iter().all(|&w| w > 1.0 && w <= 8.0), "{w:?}");
 
@@ -226,6 +229,11 @@ fn succeeded_with_checkpoint(out: &std::process::Output, run_dir: &Path) -> lear
         .1
 }
 
+/// Two DAgger rounds of ten steps on four envs, one epoch each.
+const SMALL_RUN: [&str; 8] = [
+    "--envs", "4", "--rounds", "2", "--steps", "10", "--epochs", "1",
+];
+
 /// `wbc pretrain` writes a loadable iteration-0 checkpoint that counts its env steps, and
 /// refuses to start over a run that already has checkpoints.
 #[test]
@@ -237,10 +245,8 @@ fn pretrain_cli_starts_a_run_and_refuses_to_overwrite_one() {
             .current_dir(root())
             .args(["pretrain", "--config", "configs/smoke.toml", "--run-dir"])
             .arg(dir)
-            .args([
-                "--envs", "4", "--rounds", "2", "--steps", "10", "--epochs", "1",
-                "--anchor-rows", "0",
-            ])
+            .args(SMALL_RUN)
+            .args(["--anchor-rows", "0"])
             .output()
             .unwrap()
     };
@@ -273,21 +279,8 @@ fn pretrain_cli_starts_a_run_and_refuses_to_overwrite_one() {
         cmd.current_dir(root())
             .args(["pretrain", "--config", "configs/smoke.toml", "--run-dir"])
             .arg(&dir2)
-            .args([
-                "--envs",
-                "4",
-                "--rounds",
-                "2",
-                "--steps",
-                "10",
-                "--epochs",
-                "1",
-                "--expert-share",
-                "0.25",
-                "--near-weight",
-                "4",
-                "--init",
-            ])
+            .args(SMALL_RUN)
+            .args(["--expert-share", "0.25", "--near-weight", "4", "--init"])
             .arg(from);
         cmd.output().unwrap()
     };

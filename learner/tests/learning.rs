@@ -293,7 +293,10 @@ fn the_imitation_term_pulls_the_mean_toward_its_labels() {
     let (before, off, _) = run(0.0);
     let (_, on, logs) = run(1.0);
     eprintln!("label MSE: start {before:.4}, lambda 0 {off:.4}, lambda 1 {on:.4}");
-    assert!(on < 0.25 * off && on < 0.25 * before, "{before} / {off} / {on}");
+    assert!(
+        on < 0.25 * off && on < 0.25 * before,
+        "{before} / {off} / {on}"
+    );
     assert_eq!(logs[0].imitation_coef, 0.0, "warm-up: the critic alone");
     assert_eq!(logs[0].imitation_loss, 0.0);
     assert!(logs[1..].iter().all(|u| u.imitation_coef == 1.0));

@@ -34,7 +34,9 @@ fn the_imitation_term_needs_pretrain_rows_and_trains_with_them() {
         .arg(&run.config)
         .arg("--run-dir")
         .arg(&run_dir)
-        .args(["--envs", "4", "--rounds", "1", "--steps", "10", "--epochs", "1"])
+        .args([
+            "--envs", "4", "--rounds", "1", "--steps", "10", "--epochs", "1",
+        ])
         .args(["--near-distance", "10", "--anchor-rows", "30"])
         .output()
         .unwrap();

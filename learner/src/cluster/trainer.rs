@@ -108,8 +108,7 @@ impl Trainer {
                     path.display()
                 )));
             }
-            let anchor =
-                ImitationAnchor::load(&path, ppo.model.device(), d.obs_dim, d.action_dim)?;
+            let anchor = ImitationAnchor::load(&path, ppo.model.device(), d.obs_dim, d.action_dim)?;
             tracing::info!(rows = anchor.len(), path = %path.display(), "imitation anchor loaded");
             ppo.set_imitation_anchor(anchor)?;
         }
