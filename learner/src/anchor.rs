@@ -98,8 +98,9 @@ impl ImitationAnchor {
             .map_err(|e| Error::Data(format!("writing {}: {e}", path.display())))
     }
 
-    /// Reads `path` onto `device`; it must match a policy of `obs_dim` → `act_dim`.
-    pub fn load(path: &Path, device: Device, obs_dim: usize, act_dim: usize) -> Result<Self> {
+    /// Reads `path` onto `device` (whether its rows fit a policy is
+    /// [`crate::Ppo::set_imitation_anchor`]'s check).
+    pub fn load(path: &Path, device: Device) -> Result<Self> {
         let bytes = std::fs::read(path)
             .map_err(|e| Error::Data(format!("reading {}: {e}", path.display())))?;
         let (mut t, _) = tensor_io::from_safetensors(&bytes, device)
@@ -108,17 +109,8 @@ impl ImitationAnchor {
             t.remove(name)
                 .ok_or_else(|| Error::Data(format!("{}: no tensor named {name:?}", path.display())))
         };
-        let anchor = Self::new(take("obs")?, take("act")?, take("weight")?)
-            .map_err(|e| Error::Data(format!("{}: {e}", path.display())))?;
-        if (anchor.obs_dim(), anchor.action_dim()) != (obs_dim, act_dim) {
-            return Err(Error::Data(format!(
-                "{}: rows are {}→{}, the policy {obs_dim}→{act_dim}",
-                path.display(),
-                anchor.obs_dim(),
-                anchor.action_dim()
-            )));
-        }
-        Ok(anchor)
+        Self::new(take("obs")?, take("act")?, take("weight")?)
+            .map_err(|e| Error::Data(format!("{}: {e}", path.display())))
     }
 
     /// L_im (module docs) on the rows `idx`, differentiable in the policy's mean.
@@ -207,12 +199,22 @@ mod tests {
         let path = dir.join(ImitationAnchor::FILE);
         let (o, a, w) = ok();
         ImitationAnchor::new(o, a, w).unwrap().save(&path).unwrap();
-        let back = ImitationAnchor::load(&path, Device::Cpu, 3, 2).unwrap();
+        let back = ImitationAnchor::load(&path, Device::Cpu).unwrap();
         assert_eq!((back.len(), back.obs_dim(), back.action_dim()), (4, 3, 2));
-        let err = ImitationAnchor::load(&path, Device::Cpu, 5, 2).unwrap_err();
+        // Rows of another width do not fit the policy.
+        let mut cfg = crate::TrainConfig::default();
+        cfg.model.actor_hidden_dims = vec![8];
+        cfg.model.critic_hidden_dims = vec![8];
+        let dims = crate::model::ModelDims {
+            obs_dim: 5,
+            critic_obs_dim: 5,
+            action_dim: 2,
+        };
+        let mut ppo = crate::Ppo::new(&cfg, dims).unwrap();
+        let err = ppo.set_imitation_anchor(back).unwrap_err();
         assert!(format!("{err}").contains("3→2, the policy 5→2"), "{err}");
         std::fs::write(&path, b"not safetensors").unwrap();
-        assert!(ImitationAnchor::load(&path, Device::Cpu, 3, 2).is_err());
+        assert!(ImitationAnchor::load(&path, Device::Cpu).is_err());
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

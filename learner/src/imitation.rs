@@ -235,27 +235,33 @@ impl Dataset {
             Tensor::from_slice(&self.weight).to_device(device),
         )
     }
-}
 
-impl Dataset {
     /// The newest `max_rows` rows nearer than `near_distance`, with their weights; None if
-    /// there are none.
+    /// there are none. Gathered row by row, so the ring is not copied whole.
     fn near_anchor(&self, near_distance: f64, max_rows: usize) -> Result<Option<ImitationAnchor>> {
+        let (od, ad) = (self.obs_dim, self.act_dim);
         let newest_first = (1..=self.len).map(|k| (self.next + self.capacity - k) % self.capacity);
-        let rows: Vec<i64> = newest_first
+        let rows: Vec<usize> = newest_first
             .filter(|&i| (self.distance[i] as f64) < near_distance)
             .take(max_rows)
-            .map(|i| i as i64)
             .collect();
         if rows.is_empty() {
             return Ok(None);
         }
-        let (obs, act, weight) = self.tensors(Device::Cpu);
-        let rows = Tensor::from_slice(&rows);
+        let (mut obs, mut act) = (
+            Vec::with_capacity(rows.len() * od),
+            Vec::with_capacity(rows.len() * ad),
+        );
+        for &i in &rows {
+            obs.extend_from_slice(&self.obs[i * od..(i + 1) * od]);
+            act.extend_from_slice(&self.act[i * ad..(i + 1) * ad]);
+        }
+        let weight: Vec<f32> = rows.iter().map(|&i| self.weight[i]).collect();
+        let n = rows.len() as i64;
         ImitationAnchor::new(
-            obs.index_select(0, &rows),
-            act.index_select(0, &rows),
-            weight.index_select(0, &rows),
+            Tensor::from_slice(&obs).view([n, od as i64]),
+            Tensor::from_slice(&act).view([n, ad as i64]),
+            Tensor::from_slice(&weight),
         )
         .map(Some)
     }

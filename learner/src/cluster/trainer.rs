@@ -108,9 +108,11 @@ impl Trainer {
                     path.display()
                 )));
             }
-            let anchor = ImitationAnchor::load(&path, ppo.model.device(), d.obs_dim, d.action_dim)?;
-            tracing::info!(rows = anchor.len(), path = %path.display(), "imitation anchor loaded");
-            ppo.set_imitation_anchor(anchor)?;
+            let anchor = ImitationAnchor::load(&path, ppo.model.device())?;
+            let rows = anchor.len();
+            ppo.set_imitation_anchor(anchor)
+                .map_err(|e| Error::Data(format!("{}: {e}", path.display())))?;
+            tracing::info!(rows, path = %path.display(), "imitation anchor loaded");
         }
         shared.iteration.store(iteration, Ordering::Relaxed);
         let events = match EventWriter::create(&run_dir.join("tb")) {
