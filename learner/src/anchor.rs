@@ -14,8 +14,10 @@
 //! noise). In these units an expert row pulls like a sample of advantage ≈ 1 in the surrogate,
 //! so λ ≈ 0.1–1 is a share of PPO's own signal rather than a scale to search over.
 //! The rows are those `wbc pretrain` saw nearer its command than `--near-distance`, with the
-//! loss weights it fitted them with.
+//! loss weights it fitted them with. `ppo.imitation_joints` restricts the sum over j to one
+//! joint group's actions (the arm's, say), leaving the others to PPO alone.
 
+use std::ops::Range;
 use std::path::Path;
 
 use tch::{Device, Kind, Tensor};
@@ -24,12 +26,14 @@ use crate::error::{Error, Result};
 use crate::model::Policy;
 use crate::tensor_io;
 
-/// Expert-labelled rows: observations `[n, obs_dim]`, actions `[n, act_dim]`, weights `[n]`.
+/// Expert-labelled rows: observations `[n, obs_dim]`, actions `[n, act_dim]`, weights `[n]`;
+/// the loss fits the action columns `columns` (all of them unless [`Self::fit_only`]).
 #[derive(Debug)]
 pub struct ImitationAnchor {
     obs: Tensor,
     act: Tensor,
     weight: Tensor,
+    columns: Range<usize>,
 }
 
 impl ImitationAnchor {
@@ -63,7 +67,26 @@ impl ImitationAnchor {
             obs: f(obs),
             act: f(act),
             weight: f(weight),
+            columns: 0..acs[1] as usize,
         })
+    }
+
+    /// Fits only the action columns `columns` (a joint group's range); the others get no
+    /// gradient from the term.
+    pub fn fit_only(mut self, columns: Range<usize>) -> Result<Self> {
+        if columns.is_empty() || columns.end > self.action_dim() {
+            return Err(Error::Data(format!(
+                "imitation anchor: action columns {columns:?} are empty or beyond its {} actions",
+                self.action_dim()
+            )));
+        }
+        self.columns = columns;
+        Ok(self)
+    }
+
+    /// The action columns the loss fits.
+    pub fn columns(&self) -> Range<usize> {
+        self.columns.clone()
     }
 
     pub fn len(&self) -> usize {
@@ -115,15 +138,13 @@ impl ImitationAnchor {
 
     /// L_im (module docs) on the rows `idx`, differentiable in the policy's mean.
     pub fn loss(&self, policy: &Policy, idx: &Tensor) -> Tensor {
+        let (start, len) = (self.columns.start as i64, self.columns.len() as i64);
         let obs = self.obs.index_select(0, idx);
-        let act = self.act.index_select(0, idx);
+        let act = self.act.index_select(0, idx).narrow(1, start, len);
         let w = self.weight.index_select(0, idx);
-        let inv_two_var = (policy.log_std().detach() * -2.0).exp() * 0.5;
-        let per_row = ((policy.action_mean(&obs) - act).square() * inv_two_var).sum_dim_intlist(
-            -1,
-            false,
-            Kind::Float,
-        );
+        let inv_two_var = (policy.log_std().detach().narrow(-1, start, len) * -2.0).exp() * 0.5;
+        let mean = policy.action_mean(&obs).narrow(1, start, len);
+        let per_row = ((mean - act).square() * inv_two_var).sum_dim_intlist(-1, false, Kind::Float);
         (per_row * &w).sum(Kind::Float) / w.sum(Kind::Float)
     }
 }
@@ -172,6 +193,59 @@ mod tests {
         };
         let hand = (3.0 * row(0) + row(1)) / 4.0;
         assert!((got - hand).abs() < 1e-5 * hand.max(1.0), "{got} vs {hand}");
+    }
+
+    /// With `fit_only`, the columns outside the range neither count nor pull: the loss is the
+    /// formula on the kept columns, whatever the other labels say.
+    #[test]
+    fn fit_only_sums_over_its_columns() {
+        let p = policy(2, 3);
+        let obs = Tensor::from_slice(&[0.3f32, -0.6]).view([1, 2]);
+        let mu = Vec::<f32>::try_from(tch::no_grad(|| p.action_mean(&obs)).view([-1])).unwrap();
+        let loss = |labels: [f32; 3]| {
+            let a = ImitationAnchor::new(
+                obs.shallow_clone(),
+                Tensor::from_slice(&labels).view([1, 3]),
+                Tensor::from_slice(&[2f32]),
+            )
+            .unwrap()
+            .fit_only(1..3)
+            .unwrap();
+            assert_eq!(a.columns(), 1..3);
+            tch::no_grad(|| a.loss(&p, &Tensor::from_slice(&[0i64])).double_value(&[]))
+        };
+        let hand = |l: [f32; 3]| {
+            (1..3)
+                .map(|j| ((mu[j] - l[j]) as f64).powi(2) / (2.0 * 0.25))
+                .sum::<f64>()
+        };
+        let (a, b) = ([0.5f32, 0.1, -0.2], [-9.0f32, 0.1, -0.2]);
+        assert!(
+            (loss(a) - hand(a)).abs() < 1e-5,
+            "{} vs {}",
+            loss(a),
+            hand(a)
+        );
+        assert_eq!(
+            loss(a),
+            loss(b),
+            "a label outside the columns moved the loss"
+        );
+        let anchor = || {
+            ImitationAnchor::new(
+                obs.shallow_clone(),
+                Tensor::zeros([1, 3], (Kind::Float, Device::Cpu)),
+                Tensor::ones([1], (Kind::Float, Device::Cpu)),
+            )
+            .unwrap()
+        };
+        for bad in [1..1, 2..4] {
+            let err = anchor().fit_only(bad.clone()).unwrap_err();
+            assert!(
+                format!("{err}").contains("beyond its 3 actions"),
+                "{bad:?}: {err}"
+            );
+        }
     }
 
     #[test]

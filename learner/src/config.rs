@@ -182,6 +182,10 @@ pub struct PpoConfig {
     /// Actor updates after the warm-up over which λ falls linearly to 0; 0: λ stays constant.
     #[serde(skip_serializing_if = "is_zero_u64")]
     pub imitation_decay_updates: u64,
+    /// The robot joint group (`[groups]` in its robot.toml, e.g. `"arm"`) whose actions the
+    /// imitation term fits; the others are left to PPO alone. Unset: every action.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub imitation_joints: Option<String>,
 }
 
 fn is_zero(x: &f64) -> bool {
@@ -221,6 +225,7 @@ impl Default for PpoConfig {
             adam_eps: 1e-8,
             imitation_coef: 0.0,
             imitation_decay_updates: 0,
+            imitation_joints: None,
         }
     }
 }
@@ -304,6 +309,10 @@ impl PpoConfig {
                     self.imitation_coef
                 )
             },
+        )?;
+        check(
+            self.imitation_joints.is_none() || self.imitation_coef > 0.0,
+            || "ppo.imitation_joints is set but ppo.imitation_coef is 0 (the term is off)".into(),
         )?;
         Ok(())
     }
@@ -554,7 +563,13 @@ mod tests {
         on.ppo.imitation_coef = 0.5;
         assert!(on.to_json().contains("imitation_coef"));
         assert_eq!(TrainConfig::from_json(&on.to_json()).unwrap(), on);
+        on.ppo.imitation_joints = Some("arm".into());
+        assert!(on.to_json().contains("imitation_joints"));
+        assert_eq!(TrainConfig::from_json(&on.to_json()).unwrap(), on);
         on.ppo.imitation_coef = -1.0;
         assert!(format!("{}", on.validate().unwrap_err()).contains("ppo.imitation_coef"));
+        on.ppo.imitation_coef = 0.0;
+        let err = format!("{}", on.validate().unwrap_err());
+        assert!(err.contains("ppo.imitation_joints"), "{err}");
     }
 }

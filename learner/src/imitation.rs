@@ -41,7 +41,9 @@ pub struct ImitationConfig {
     pub rounds: usize,
     /// Control steps per round, every env (50 Hz: 250 = 5 s).
     pub steps_per_round: usize,
-    /// Passes over the whole data set after each round.
+    /// Passes over the whole data set after each round. 0 labels without fitting: the
+    /// policy stays as it came and only the rows are kept (`anchor_rows` must then be > 0),
+    /// to refresh a continuing run's imitation term without moving its policy.
     pub epochs: usize,
     pub mini_batch: usize,
     pub learning_rate: f64,
@@ -87,8 +89,11 @@ impl Default for ImitationConfig {
 impl ImitationConfig {
     pub fn validate(&self) -> Result<()> {
         let bad = |what: &str| Err(Error::Config(format!("imitation: {what}")));
-        if self.rounds == 0 || self.steps_per_round == 0 || self.epochs == 0 {
-            return bad("rounds, steps per round and epochs must be >= 1");
+        if self.rounds == 0 || self.steps_per_round == 0 {
+            return bad("rounds and steps per round must be >= 1");
+        }
+        if self.epochs == 0 && self.anchor_rows == 0 {
+            return bad("epochs = 0 fits nothing, so it needs anchor_rows > 0 (rows to keep)");
         }
         if self.mini_batch == 0 || self.max_samples < self.mini_batch {
             return bad("mini_batch must be >= 1 and <= max_samples");

@@ -229,6 +229,18 @@ fn succeeded_with_checkpoint(out: &std::process::Output, run_dir: &Path) -> lear
         .1
 }
 
+/// A checkpoint's model tensors whose names start with `prefix`, in name order.
+fn params(c: &learner::Checkpoint, prefix: &str) -> Vec<Vec<f32>> {
+    let m = c.model_map();
+    let mut names: Vec<&String> = m.keys().filter(|n| n.starts_with(prefix)).collect();
+    names.sort();
+    assert!(!names.is_empty(), "no tensor named {prefix}*");
+    names
+        .iter()
+        .map(|n| Vec::<f32>::try_from(&m[*n].view([-1])).unwrap())
+        .collect()
+}
+
 /// Two DAgger rounds of ten steps on four envs, one epoch each.
 const SMALL_RUN: [&str; 8] = [
     "--envs", "4", "--rounds", "2", "--steps", "10", "--epochs", "1",
@@ -299,17 +311,54 @@ fn pretrain_cli_starts_a_run_and_refuses_to_overwrite_one() {
     assert_eq!(report["rounds"][0]["expert_fraction"], 0.25);
     assert_eq!(report["config"]["near_weight"], 4.0);
     // The critic was loaded, not re-initialised (DAgger trains only the actor).
-    let critic = |c: &learner::Checkpoint| {
-        let m = c.model_map();
-        let mut names: Vec<&String> = m.keys().filter(|n| n.starts_with("critic")).collect();
-        names.sort();
-        assert!(!names.is_empty());
-        names
-            .iter()
-            .map(|n| Vec::<f32>::try_from(&m[*n].view([-1])).unwrap())
-            .collect::<Vec<_>>()
+    assert_eq!(params(&ckpt, "critic"), params(&cont, "critic"));
+
+    // --epochs 0 labels only: the rows are kept and the policy is the --init one, unchanged.
+    // Without --init, or without rows to keep, it is refused before any work.
+    let dir3 = dir.with_extension("label");
+    let label_only = |extra: &[&str]| {
+        let _ = std::fs::remove_dir_all(&dir3);
+        Command::new(env!("CARGO_BIN_EXE_wbc"))
+            .current_dir(root())
+            .args(["pretrain", "--config", "configs/smoke.toml", "--run-dir"])
+            .arg(&dir3)
+            .args(&SMALL_RUN[..6])
+            .args(["--epochs", "0", "--near-distance", "10"])
+            .args(extra)
+            .output()
+            .unwrap()
     };
-    assert_eq!(critic(&ckpt), critic(&cont));
-    let _ = std::fs::remove_dir_all(&dir);
-    let _ = std::fs::remove_dir_all(&dir2);
+    let first_arg = first.to_str().unwrap();
+    for (extra, why) in [
+        (&["--anchor-rows", "30"][..], "--init"),
+        (
+            &["--anchor-rows", "0", "--init", first_arg][..],
+            "anchor_rows",
+        ),
+    ] {
+        let out = label_only(extra);
+        assert!(!out.status.success(), "{extra:?} was accepted");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(why), "{extra:?}: {err}");
+    }
+    let labelled = succeeded_with_checkpoint(
+        &label_only(&["--anchor-rows", "30", "--init", first_arg]),
+        &dir3,
+    );
+    let actor = |c| params(c, "actor");
+    assert_eq!(
+        actor(&ckpt),
+        actor(&labelled),
+        "--epochs 0 moved the policy"
+    );
+    assert_ne!(actor(&ckpt), actor(&cont), "one epoch should move it");
+    let rows = learner::anchor::ImitationAnchor::load(
+        &dir3.join("imitation_near.safetensors"),
+        tch::Device::Cpu,
+    )
+    .unwrap();
+    assert_eq!(rows.len(), 30);
+    for d in [&dir, &dir2, &dir3] {
+        let _ = std::fs::remove_dir_all(d);
+    }
 }

@@ -1,5 +1,6 @@
 //! `ppo.imitation_coef` end to end: a run that asks for the imitation term needs the rows
-//! `wbc pretrain` keeps in its run directory, and trains with them once they are there.
+//! `wbc pretrain` keeps in its run directory, and trains with them once they are there;
+//! `ppo.imitation_joints` names a joint group of the robot.
 
 mod common;
 
@@ -12,7 +13,27 @@ const T: Duration = Duration::from_secs(180);
 
 #[test]
 fn the_imitation_term_needs_pretrain_rows_and_trains_with_them() {
-    let run = Run::new("anchor", "[train.ppo]\nimitation_coef = 0.5\n");
+    // A group the robot does not have is refused before anything loads.
+    let bad = Run::new(
+        "anchor-group",
+        "[train.ppo]\nimitation_coef = 0.5\nimitation_joints = \"tail\"\n",
+    );
+    let mut train = common::local_train(&bad, 2);
+    let status = train.child.wait().unwrap();
+    let out: Vec<String> = train.lines.iter().collect();
+    assert!(!status.success(), "{}", out.join("\n"));
+    assert!(
+        out.iter()
+            .any(|l| l.contains("ppo.imitation_joints") && l.contains("\"tail\"")),
+        "{}",
+        out.join("\n")
+    );
+    let _ = std::fs::remove_dir_all(&bad.dir);
+
+    let run = Run::new(
+        "anchor",
+        "[train.ppo]\nimitation_coef = 0.5\nimitation_joints = \"arm\"\n",
+    );
     let run_dir = run.dir.join("run");
 
     // No rows yet: the learner stops with an error that names the file and its maker.
@@ -45,10 +66,11 @@ fn the_imitation_term_needs_pretrain_rows_and_trains_with_them() {
     assert!(err.contains("30 near-command rows"), "{err}");
     assert!(run_dir.join("imitation_near.safetensors").exists());
 
-    // Training now loads them and runs to the end.
+    // Training now loads them, fitting the arm's six actions (after the twelve legs'), and
+    // runs to the end.
     let mut train = common::local_train(&run, 2);
     train.wait_for(T, "the anchor loaded", |l| {
-        l.contains("imitation anchor loaded") && l.contains("rows=30")
+        l.contains("imitation anchor loaded") && l.contains("rows=30") && l.contains("12..18")
     });
     train.wait_iteration(2, T);
     let status = train.child.wait().unwrap();

@@ -100,7 +100,9 @@ enum Cmd {
         /// Control steps per round (50 Hz).
         #[arg(long, default_value_t = 250)]
         steps: usize,
-        /// Passes over the data set after each round.
+        /// Passes over the data set after each round. 0: label only, leaving the --init
+        /// policy as it is; with --anchor-rows this refreshes the imitation term's rows for a
+        /// run that goes on from that checkpoint (copy the file into its run directory).
         #[arg(long, default_value_t = 4)]
         epochs: usize,
         /// Exploration noise std on the executed actions (action units).
@@ -350,6 +352,9 @@ fn pretrain(
         if !matches!(expert, Expert::ArmRate) {
             bail!("--trust-pos needs --expert arm-rate (the only expert that reports its reach)");
         }
+    }
+    if imitation.epochs == 0 && init.is_none() {
+        bail!("--epochs 0 labels without fitting, so it needs --init (the policy to label for)");
     }
     let run_dir = &config.cluster.run_dir;
     let mgr = CheckpointManager::new(run_dir.join("checkpoints"), config.train.runner.keep_last)?;

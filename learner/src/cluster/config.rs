@@ -291,6 +291,11 @@ mod tests {
             RunConfig::from_file(&root.join("finetune/imitation_anchor.toml")).unwrap(),
             expect
         );
+        expect.train.ppo.imitation_joints = Some("arm".into());
+        assert_eq!(
+            RunConfig::from_file(&root.join("finetune/imitation_arm.toml")).unwrap(),
+            expect
+        );
         let mut expect = train.clone();
         let ActionMode::TargetVelocity { max_rate, .. } = train.sim.task.action_mode else {
             panic!("train.toml uses target-velocity actions");
@@ -346,7 +351,7 @@ mod tests {
         );
         assert_eq!(
             std::fs::read_dir(root.join("finetune")).unwrap().count(),
-            12,
+            13,
             "a new fine-tune config needs its line here"
         );
     }

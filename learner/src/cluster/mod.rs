@@ -45,6 +45,15 @@ pub fn dims_of(config: &RunConfig) -> Result<(Dims, sim_core::robot::Robot), Str
     ))
 }
 
+/// The action indices of the robot's joint group `name` (its robot.toml `[groups]`).
+pub fn joint_group(config: &RunConfig, name: &str) -> Result<std::ops::Range<usize>, String> {
+    let robot = sim_core::setup::load_robot(&config.sim.robot).map_err(|e| e.to_string())?;
+    robot.group_ranges.get(name).cloned().ok_or_else(|| {
+        let known: Vec<&String> = robot.group_ranges.keys().collect();
+        format!("{name:?} is not a joint group of the robot (it has {known:?})")
+    })
+}
+
 /// The robot half of an exported policy's manifest: what a deployment must reproduce.
 pub fn robot_info(config: &RunConfig, robot: &sim_core::robot::Robot) -> Result<RobotInfo, String> {
     let layout = ObsLayout::policy(&config.sim.task.observations, robot.num_joints());

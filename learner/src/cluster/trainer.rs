@@ -100,6 +100,14 @@ impl Trainer {
         }
         ppo.apply_noise_std_override()?;
         if config.train.ppo.imitation_coef > 0.0 {
+            // The group first: a config error should not wait for a large file to load.
+            let columns = match &config.train.ppo.imitation_joints {
+                Some(group) => Some(
+                    super::joint_group(&config, group)
+                        .map_err(|e| Error::Config(format!("ppo.imitation_joints: {e}")))?,
+                ),
+                None => None,
+            };
             let path = run_dir.join(ImitationAnchor::FILE);
             if !path.exists() {
                 return Err(Error::Config(format!(
@@ -108,11 +116,14 @@ impl Trainer {
                     path.display()
                 )));
             }
-            let anchor = ImitationAnchor::load(&path, ppo.model.device())?;
-            let rows = anchor.len();
+            let mut anchor = ImitationAnchor::load(&path, ppo.model.device())?;
+            if let Some(c) = columns {
+                anchor = anchor.fit_only(c)?;
+            }
+            let (rows, columns) = (anchor.len(), anchor.columns());
             ppo.set_imitation_anchor(anchor)
                 .map_err(|e| Error::Data(format!("{}: {e}", path.display())))?;
-            tracing::info!(rows, path = %path.display(), "imitation anchor loaded");
+            tracing::info!(rows, ?columns, path = %path.display(), "imitation anchor loaded");
         }
         shared.iteration.store(iteration, Ordering::Relaxed);
         let events = match EventWriter::create(&run_dir.join("tb")) {
