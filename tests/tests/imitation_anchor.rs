@@ -11,6 +11,15 @@ use common::Run;
 
 const T: Duration = Duration::from_secs(180);
 
+/// `wbc train --local` on `run` fails, and some output line satisfies `says`.
+fn refused(run: &Run, says: impl Fn(&str) -> bool) {
+    let mut train = common::local_train(run, 2);
+    let status = train.child.wait().unwrap();
+    let out: Vec<String> = train.lines.iter().collect();
+    assert!(!status.success(), "{}", out.join("\n"));
+    assert!(out.iter().any(|l| says(l)), "{}", out.join("\n"));
+}
+
 #[test]
 fn the_imitation_term_needs_pretrain_rows_and_trains_with_them() {
     // A group the robot does not have is refused before anything loads.
@@ -18,16 +27,9 @@ fn the_imitation_term_needs_pretrain_rows_and_trains_with_them() {
         "anchor-group",
         "[train.ppo]\nimitation_coef = 0.5\nimitation_joints = \"tail\"\n",
     );
-    let mut train = common::local_train(&bad, 2);
-    let status = train.child.wait().unwrap();
-    let out: Vec<String> = train.lines.iter().collect();
-    assert!(!status.success(), "{}", out.join("\n"));
-    assert!(
-        out.iter()
-            .any(|l| l.contains("ppo.imitation_joints") && l.contains("\"tail\"")),
-        "{}",
-        out.join("\n")
-    );
+    refused(&bad, |l| {
+        l.contains("ppo.imitation_joints") && l.contains("\"tail\"")
+    });
     let _ = std::fs::remove_dir_all(&bad.dir);
 
     let run = Run::new(
@@ -37,16 +39,9 @@ fn the_imitation_term_needs_pretrain_rows_and_trains_with_them() {
     let run_dir = run.dir.join("run");
 
     // No rows yet: the learner stops with an error that names the file and its maker.
-    let mut train = common::local_train(&run, 2);
-    let status = train.child.wait().unwrap();
-    let out: Vec<String> = train.lines.iter().collect();
-    assert!(!status.success(), "{}", out.join("\n"));
-    assert!(
-        out.iter()
-            .any(|l| l.contains("imitation_near.safetensors") && l.contains("wbc pretrain")),
-        "{}",
-        out.join("\n")
-    );
+    refused(&run, |l| {
+        l.contains("imitation_near.safetensors") && l.contains("wbc pretrain")
+    });
 
     // Pretraining the run keeps the rows (every row is nearer than 10 m).
     let pretrain = Command::new(&common::bins().0)
