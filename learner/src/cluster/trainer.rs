@@ -101,13 +101,14 @@ impl Trainer {
         ppo.apply_noise_std_override()?;
         if config.train.ppo.imitation_coef > 0.0 {
             // The group first: a config error should not wait for a large file to load.
-            let columns = match &config.train.ppo.imitation_joints {
-                Some(group) => Some(
-                    super::joint_group(&config, group)
-                        .map_err(|e| Error::Config(format!("ppo.imitation_joints: {e}")))?,
-                ),
-                None => None,
-            };
+            let columns = config
+                .train
+                .ppo
+                .imitation_joints
+                .as_deref()
+                .map(|group| super::joint_group(&config, group))
+                .transpose()
+                .map_err(|e| Error::Config(format!("ppo.imitation_joints: {e}")))?;
             let path = run_dir.join(ImitationAnchor::FILE);
             if !path.exists() {
                 return Err(Error::Config(format!(
