@@ -191,6 +191,25 @@ fn wbc_eval_writes_every_output_deterministically() {
     assert!(md.contains("0.83 / 3.45"), "{md}");
     let csv = std::fs::read_to_string(a.join("commands.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 6 * controllers.len() * 8);
+    // The trunk's window speeds: empty for a failed command, zero with the base held, and
+    // the free policy's trunk moves (it stands on its legs).
+    let mut free_speed = 0.0;
+    for line in csv.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        assert_eq!(f.len(), 10, "{line}");
+        if f[5].is_empty() {
+            assert!(f[8].is_empty() && f[9].is_empty(), "{line}");
+            continue;
+        }
+        let (v, w): (f64, f64) = (f[8].parse().unwrap(), f[9].parse().unwrap());
+        assert!(v >= 0.0 && w >= 0.0, "{line}");
+        match f[0] {
+            "policy_base_held" => assert!(v < 1e-6 && w < 1e-6, "{line}"),
+            "policy" => free_speed += v + w,
+            _ => {}
+        }
+    }
+    assert!(free_speed > 0.0, "the free policy's trunk never moved");
     is_png(&a.join("error_distribution.png"));
     is_png(&a.join("error_vs_mass.png"));
 

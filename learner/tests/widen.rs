@@ -185,7 +185,7 @@ fn widen_cli_starts_a_joint_velocity_run_from_the_shipped_checkpoint() {
                 "--config",
                 "configs/finetune/fast_arm_joint_vel.toml",
                 "--checkpoint",
-                "assets/policies/default/checkpoint/ckpt_000000800.ckpt",
+                "assets/policies/default/checkpoint/ckpt_000001400.ckpt",
                 "--from",
                 from,
                 "--run-dir",
@@ -203,7 +203,7 @@ fn widen_cli_starts_a_joint_velocity_run_from_the_shipped_checkpoint() {
         .load_latest_valid(tch::Device::Cpu)
         .unwrap()
         .expect("a widened checkpoint");
-    assert_eq!(ckpt.meta.iteration, 800);
+    assert_eq!(ckpt.meta.iteration, 1400);
     assert_eq!(ckpt.meta.model_dims.obs_dim, 72);
     assert_eq!(ckpt.meta.model_dims.critic_obs_dim, 72);
 

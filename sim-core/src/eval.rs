@@ -716,6 +716,7 @@ mod tests {
         CommandRecord {
             id: None,
             errors,
+            trunk_speed: errors.map(|_| (0.0, 0.0)),
             level: 0,
             col: 0,
             added_mass: 0.0,

@@ -296,6 +296,11 @@ mod tests {
             RunConfig::from_file(&root.join("finetune/imitation_arm.toml")).unwrap(),
             expect
         );
+        expect.sim.task.rewards.base_motion.weight = -50.0;
+        assert_eq!(
+            RunConfig::from_file(&root.join("finetune/imitation_arm_still.toml")).unwrap(),
+            expect
+        );
         let mut expect = train.clone();
         let ActionMode::TargetVelocity { max_rate, .. } = train.sim.task.action_mode else {
             panic!("train.toml uses target-velocity actions");
@@ -351,7 +356,7 @@ mod tests {
         );
         assert_eq!(
             std::fs::read_dir(root.join("finetune")).unwrap().count(),
-            13,
+            14,
             "a new fine-tune config needs its line here"
         );
     }

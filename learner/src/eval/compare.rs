@@ -15,7 +15,7 @@ use serde_json::Value;
 use sim_core::eval::{Summary, SUCCESS_ORI_DEG, SUCCESS_POS_CM};
 
 use super::protocol::ControllerKind;
-use super::report::{percent, COMMANDS_CSV_HEADER};
+use super::report::{percent, COMMANDS_CSV_HEADER, COMMANDS_CSV_HEADER_V1};
 
 /// One evaluation to compare, `LABEL=DIR[:CONTROLLER]` on the command line: the policy of an
 /// earlier `--out` directory, or one of its baselines (`DIR:arm_ik`).
@@ -138,7 +138,7 @@ fn load(input: &Input) -> Result<Loaded, String> {
 fn read_scores(csv: &str, controller: &str) -> Result<Scores, String> {
     let mut lines = csv.lines();
     let head = lines.next().ok_or("empty file")?;
-    if head != COMMANDS_CSV_HEADER {
+    if head != COMMANDS_CSV_HEADER && head != COMMANDS_CSV_HEADER_V1 {
         return Err(format!("header {head:?}, expected {COMMANDS_CSV_HEADER:?}"));
     }
     let mut out = Scores::new();
@@ -278,7 +278,9 @@ mod tests {
             let (p, o) = s.map_or((String::new(), String::new()), |(p, o)| {
                 (p.to_string(), o.to_string())
             });
-            csv += &format!("policy,0-2,flat,,{i},{p},{o},1.0\narm_ik,0-2,flat,,{i},9,9,1.0\n");
+            csv += &format!(
+                "policy,0-2,flat,,{i},{p},{o},1.0,2.5,3.0\narm_ik,0-2,flat,,{i},9,9,1.0,1.5,2.0\n"
+            );
         }
         std::fs::write(dir.join("commands.csv"), csv).unwrap();
         let ok: Vec<f64> = scores.iter().flatten().map(|e| e.0).collect();
@@ -324,7 +326,7 @@ mod tests {
             (cells[1].paired_pos_mean_cm, cells[1].paired_ori_mean_deg),
             (5.0, 50.0)
         );
-        let md = markdown(&[a.clone(), b], &cells);
+        let md = markdown(&[a.clone(), b.clone()], &cells);
         assert!(
             md.contains("| 0-2 | b |") && md.contains("| 25.0 % | 5.00 / 50.00 (1)"),
             "{md}"
@@ -344,7 +346,20 @@ mod tests {
         assert_eq!(cells[1].paired_pos_mean_cm, 9.0);
         // Its results.json predates the success share: unknown, shown as a dash.
         assert!(cells[1].summary.success.is_nan());
-        assert!(markdown(&[a, ik], &cells).contains("| 0/3 | — |"));
+        assert!(markdown(&[a.clone(), ik], &cells).contains("| 0/3 | — |"));
+        // A commands.csv written before the trunk-speed columns reads the same.
+        let csv = std::fs::read_to_string(b.dir.join("commands.csv")).unwrap();
+        let v1: String = std::iter::once(COMMANDS_CSV_HEADER_V1.to_string())
+            .chain(csv.lines().skip(1).map(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                f[..8].join(",")
+            }))
+            .map(|l| l + "\n")
+            .collect();
+        std::fs::write(b.dir.join("commands.csv"), v1).unwrap();
+        let again = compare(&[a, b]).unwrap();
+        assert_eq!(again[1].paired_pos_mean_cm, 5.0);
+        assert_eq!(again[1].summary.pos_mean_cm, 6.0);
     }
 
     #[test]

@@ -107,12 +107,18 @@ pub fn results(protocol: ProtocolInfo, policy: PolicyInfo, runs: &[EvalRun]) -> 
     }
 }
 
-/// The columns of `commands.csv` (`compare` reads them back).
-pub const COMMANDS_CSV_HEADER: &str =
+/// The columns of `commands.csv` before session 22 added the trunk speeds; `compare` reads
+/// files with either header (it needs only these columns).
+pub const COMMANDS_CSV_HEADER_V1: &str =
     "controller,mass,terrain,level,command,pos_cm,ori_deg,added_mass_kg";
 
+/// The columns of `commands.csv` (`compare` reads them back).
+pub const COMMANDS_CSV_HEADER: &str =
+    "controller,mass,terrain,level,command,pos_cm,ori_deg,added_mass_kg,trunk_cm_s,trunk_deg_s";
+
 /// One row per command: controller, mass, terrain, level, command index, errors (empty when
-/// the command failed), the added mass of its episode.
+/// the command failed), the added mass of its episode, the trunk's mean linear and angular
+/// speed over the window (empty when the command failed).
 pub fn commands_csv(runs: &[EvalRun]) -> String {
     let mut s = format!("{COMMANDS_CSV_HEADER}\n");
     for r in runs {
@@ -125,9 +131,16 @@ pub fn commands_csv(runs: &[EvalRun]) -> String {
                 Some((p, o)) => (format!("{:.4}", p * 100.0), format!("{o:.4}")),
                 None => (String::new(), String::new()),
             };
+            let (v, w) = match rec.trunk_speed {
+                Some((v, w)) => (
+                    format!("{:.4}", v * 100.0),
+                    format!("{:.4}", w.to_degrees()),
+                ),
+                None => (String::new(), String::new()),
+            };
             let _ = writeln!(
                 s,
-                "{},{},{terrain},{level},{},{p},{o},{:.4}",
+                "{},{},{terrain},{level},{},{p},{o},{:.4},{v},{w}",
                 r.controller.name(),
                 r.mass,
                 rec.id.map(|i| i.to_string()).unwrap_or_default(),

@@ -230,6 +230,11 @@ impl Term {
     const fn new(weight: f64, sigma: f64) -> Self {
         Self { weight, sigma }
     }
+
+    /// Weight and width both zero: the term is off and says nothing.
+    fn is_off(&self) -> bool {
+        self.weight == 0.0 && self.sigma == 0.0
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -253,6 +258,11 @@ pub struct RewardConfig {
     /// (weight 0 by default); without it, a policy whose per-step penalties outweigh its
     /// rewards early in training learns to end episodes as fast as it can.
     pub termination: Term,
+    /// Squared trunk speed in the tracking window (`rewards::base_motion`); `sigma` unused. Not
+    /// in the paper (weight 0 by default, and then left out of the serialised config so that
+    /// the hashes of configs without it stay as they were).
+    #[serde(skip_serializing_if = "Term::is_off")]
+    pub base_motion: Term,
     /// Multiply every term by the policy step (Isaac Lab / legged_gym convention), so weights
     /// are per second and returns do not depend on the control rate.
     pub scale_by_dt: bool,
@@ -273,6 +283,7 @@ impl Default for RewardConfig {
             action_rate: Term::new(-5e-2, 0.0),
             joint_target_limits: Term::new(-1.3, 0.0),
             termination: Term::new(0.0, 0.0),
+            base_motion: Term::new(0.0, 0.0),
             scale_by_dt: true,
         }
     }
@@ -431,5 +442,27 @@ impl TaskConfig {
             );
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A term added after runs were recorded stays out of the serialised config while it is
+    /// off, so the recorded run hashes do not move; once on, it is written and read back.
+    #[test]
+    fn base_motion_is_serialised_only_when_on() {
+        let off = toml::to_string(&RewardConfig::default()).unwrap();
+        assert!(!off.contains("base_motion"), "{off}");
+        let on = RewardConfig {
+            base_motion: Term::new(-5.0, 0.0),
+            ..RewardConfig::default()
+        };
+        let text = toml::to_string(&on).unwrap();
+        assert!(text.contains("base_motion"), "{text}");
+        assert_eq!(toml::from_str::<RewardConfig>(&text).unwrap(), on);
+        let parsed: RewardConfig = toml::from_str("base_motion = { weight = -2.0 }").unwrap();
+        assert_eq!(parsed.base_motion, Term::new(-2.0, 0.0));
     }
 }

@@ -20,7 +20,7 @@ use super::observation::{
 use super::rewards::{self, StepMeasures, NUM_TERMS};
 use super::workspace::Workspace;
 use crate::env::InitialStateBank;
-use crate::physics::{PhysicsConfig, RobotSim};
+use crate::physics::{PhysicsConfig, RobotSim, RobotState};
 use crate::robot::Robot;
 use crate::terrain::Terrain;
 
@@ -56,9 +56,47 @@ pub struct CommandRecord {
     pub id: Option<usize>,
     /// Mean position [m] and orientation [deg] error over the window; `None` if it failed.
     pub errors: Option<(f64, f64)>,
+    /// Mean trunk speed over the window, linear [m/s] and angular [rad/s]; `None` if it failed.
+    /// How still the base held while the end effector was to hold its pose.
+    pub trunk_speed: Option<(f64, f64)>,
     pub level: usize,
     pub col: usize,
     pub added_mass: f64,
+}
+
+/// Running sums over the running command's tracking window.
+#[derive(Clone, Copy, Debug, Default)]
+struct WindowSums {
+    pos: f64,
+    ori_deg: f64,
+    lin_speed: f64,
+    ang_speed: f64,
+    steps: usize,
+}
+
+impl WindowSums {
+    fn add(&mut self, pos_err: f64, rot_err: f64, s: &RobotState) {
+        self.pos += pos_err;
+        self.ori_deg += rot_err.to_degrees();
+        self.lin_speed += s.base_lin_vel.norm();
+        self.ang_speed += s.base_ang_vel.norm();
+        self.steps += 1;
+    }
+
+    fn mean(&self, a: f64, b: f64) -> Option<(f64, f64)> {
+        let n = self.steps as f64;
+        (self.steps > 0).then(|| (a / n, b / n))
+    }
+
+    /// Mean position [m] and orientation [deg] error.
+    fn errors(&self) -> Option<(f64, f64)> {
+        self.mean(self.pos, self.ori_deg)
+    }
+
+    /// Mean trunk speed, linear [m/s] and angular [rad/s].
+    fn trunk_speed(&self) -> Option<(f64, f64)> {
+        self.mean(self.lin_speed, self.ang_speed)
+    }
 }
 
 /// Per-env task state.
@@ -84,7 +122,7 @@ struct TaskState {
     added_mass: f64,
     next_force: usize,
     next_push: usize,
-    window_err: (f64, f64, usize),
+    window: WindowSums,
     command_errors: Vec<(f64, f64)>,
     reward_terms: [f64; NUM_TERMS],
     finished: Option<EpisodeStats>,
@@ -231,7 +269,7 @@ impl PoseTrackingEnv {
                 added_mass: 0.0,
                 next_force: usize::MAX,
                 next_push: usize::MAX,
-                window_err: (0.0, 0.0, 0),
+                window: WindowSums::default(),
                 command_errors: Vec::with_capacity(4),
                 reward_terms: [0.0; NUM_TERMS],
                 finished: None,
@@ -334,7 +372,7 @@ impl PoseTrackingEnv {
             &keypoints(&self.sims[i].state().ee_pose, side),
             &t.target_kp,
         );
-        t.window_err = (0.0, 0.0, 0);
+        t.window = WindowSums::default();
     }
 
     /// Where each group sits in the policy observation row.
@@ -532,7 +570,7 @@ fn new_command(ctx: &Ctx, sim: &RobotSim, task: &mut TaskState, rng: &mut ChaCha
     task.target = target;
     task.target_kp = keypoints(&target, ctx.d.side);
     task.best = distances(&keypoints(&ee_pose(ctx, sim), ctx.d.side), &task.target_kp);
-    task.window_err = (0.0, 0.0, 0);
+    task.window = WindowSums::default();
 }
 
 fn schedule(rng: &mut ChaCha8Rng, on: bool, range: [f64; 2], dt: f64, from: usize) -> usize {
@@ -695,9 +733,7 @@ fn step_env(
     let in_command = (task.step - 1) % d.command_steps + 1; // 1..=command_steps
     let active = in_command > d.command_steps.saturating_sub(d.window_steps);
     if active {
-        task.window_err.0 += pos_err;
-        task.window_err.1 += rot_err.to_degrees();
-        task.window_err.2 += 1;
+        task.window.add(pos_err, rot_err, s);
     }
     let mut terms = [0.0; NUM_TERMS];
     let m = StepMeasures {
@@ -715,6 +751,8 @@ fn step_env(
         action_prev: &task.prev_action,
         targets: &task.targets,
         limits: &d.limits,
+        base_lin_vel: s.base_lin_vel,
+        base_ang_vel: s.base_ang_vel,
         terminated: matches!(end, Some(e) if e != EpisodeEnd::TimeOut),
     };
     let total = rewards::compute(
@@ -733,14 +771,14 @@ fn step_env(
 
     // Command boundaries: record the window's mean errors, draw the next command.
     if in_command == d.command_steps {
-        let (p, o, n) = task.window_err;
-        if n > 0 {
-            task.command_errors.push((p / n as f64, o / n as f64));
+        let errors = task.window.errors();
+        if let Some(e) = errors {
+            task.command_errors.push(e);
         }
-        let errors = (n > 0).then(|| (p / n as f64, o / n as f64));
         task.records.push(CommandRecord {
             id: task.current_id,
             errors,
+            trunk_speed: task.window.trunk_speed(),
             level: task.level,
             col: task.col,
             added_mass: task.added_mass,
@@ -780,6 +818,7 @@ fn finish_episode(
         task.records.push(CommandRecord {
             id: task.current_id,
             errors: None,
+            trunk_speed: None,
             level: task.level,
             col: task.col,
             added_mass: task.added_mass,

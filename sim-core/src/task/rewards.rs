@@ -1,10 +1,12 @@
 //! Reward terms as pure functions of what the env measured, so each can be checked on a
 //! hand-built state. The env weighs them with `RewardConfig` and logs each separately.
 
+use nalgebra::Vector3;
+
 use super::config::{RewardConfig, TrackingKernel};
 
 /// The terms in logging order.
-pub const TERM_NAMES: [&str; 10] = [
+pub const TERM_NAMES: [&str; 11] = [
     "tracking",
     "progress",
     "keypoint_distance",
@@ -15,6 +17,7 @@ pub const TERM_NAMES: [&str; 10] = [
     "action_rate",
     "joint_target_limits",
     "termination",
+    "base_motion",
 ];
 pub const NUM_TERMS: usize = TERM_NAMES.len();
 
@@ -79,6 +82,19 @@ pub fn sum_sq(v: impl Iterator<Item = f64>) -> f64 {
     v.map(|x| x * x).sum()
 }
 
+/// Squared trunk speed, |v|² [m²/s²] + |ω|² [rad²/s²], paid only in the tracking window. Not in
+/// the paper (default weight 0). The window is where the end effector should hold its pose, and
+/// there any trunk sway moves it: the shipped policy with its base held still reaches 41 % of
+/// the held-out commands within 5 cm and 10°, against 29 % free (docs/RESULTS.md, session 21).
+/// Outside the window the trunk may move as the reach needs.
+pub fn base_motion(active: bool, lin_vel: &Vector3<f64>, ang_vel: &Vector3<f64>) -> f64 {
+    if active {
+        lin_vel.norm_squared() + ang_vel.norm_squared()
+    } else {
+        0.0
+    }
+}
+
 /// L1 distance of joint targets beyond their limits.
 pub fn target_limit_violation(targets: &[f64], limits: &[(f64, f64)]) -> f64 {
     targets
@@ -104,6 +120,9 @@ pub struct StepMeasures<'a> {
     pub action_prev: &'a [f64],
     pub targets: &'a [f64],
     pub limits: &'a [(f64, f64)],
+    /// The trunk's linear [m/s] and angular [rad/s] velocity after the step.
+    pub base_lin_vel: Vector3<f64>,
+    pub base_ang_vel: Vector3<f64>,
     /// The step ended the episode in failure (knee/base contact), not by time-out.
     pub terminated: bool,
 }
@@ -139,6 +158,7 @@ pub fn compute(
         sum_sq(m.action.iter().zip(m.action_prev).map(|(a, b)| a - b)),
         target_limit_violation(m.targets, m.limits),
         m.terminated as u8 as f64,
+        base_motion(m.tracking_active, &m.base_lin_vel, &m.base_ang_vel),
     ];
     let weights = [
         c.tracking.weight,
@@ -151,6 +171,7 @@ pub fn compute(
         c.action_rate.weight,
         c.joint_target_limits.weight,
         c.termination.weight,
+        c.base_motion.weight,
     ];
     let scale = if c.scale_by_dt { dt } else { 1.0 };
     let mut total = 0.0;
@@ -225,6 +246,8 @@ mod tests {
             action_prev: &[0.0; 18],
             targets: &[0.0; 18],
             limits: &[(-1.0, 1.0); 18],
+            base_lin_vel: Vector3::zeros(),
+            base_ang_vel: Vector3::zeros(),
             terminated: false,
         }
     }
@@ -314,5 +337,46 @@ mod tests {
             paid.push(out[2]);
         }
         assert!(paid[0] > paid[1] && paid[1] > paid[2], "{paid:?}");
+    }
+
+    #[test]
+    fn base_motion_is_a_rate_of_squared_trunk_speed_in_the_window_only() {
+        let c = RewardConfig {
+            base_motion: crate::task::config::Term {
+                weight: -5.0,
+                sigma: 0.0,
+            },
+            ..RewardConfig::default()
+        };
+        let mut out = [0.0; NUM_TERMS];
+        let moving = |active| StepMeasures {
+            tracking_active: active,
+            base_lin_vel: Vector3::new(0.1, -0.2, 0.0),
+            base_ang_vel: Vector3::new(0.0, 0.0, 0.3),
+            ..at_rest(&[0.0; 4], &[0.0; 18])
+        };
+        for dt in [0.02, 0.01] {
+            let mut best = [f64::INFINITY; 3];
+            compute(&c, &moving(true), &mut best, 2.0, dt, &mut out);
+            // |v|² = 0.05, |ω|² = 0.09.
+            assert!((out[10] - (-5.0) * 0.14 * dt).abs() < 1e-12, "{}", out[10]);
+            compute(&c, &moving(false), &mut best, 2.0, dt, &mut out);
+            assert_eq!(out[10], 0.0, "outside the window the trunk may move");
+        }
+        let still = StepMeasures {
+            tracking_active: true,
+            ..at_rest(&[0.0; 4], &[0.0; 18])
+        };
+        compute(&c, &still, &mut [f64::INFINITY; 3], 2.0, 0.02, &mut out);
+        assert_eq!(out[10], 0.0, "a still trunk pays nothing");
+        compute(
+            &RewardConfig::default(),
+            &moving(true),
+            &mut [f64::INFINITY; 3],
+            2.0,
+            0.02,
+            &mut out,
+        );
+        assert_eq!(out[10], 0.0, "off by default (the paper has no such term)");
     }
 }
