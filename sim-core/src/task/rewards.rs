@@ -86,7 +86,9 @@ pub fn sum_sq(v: impl Iterator<Item = f64>) -> f64 {
 /// the paper (default weight 0). The window is where the end effector should hold its pose, and
 /// there any trunk sway moves it: the shipped policy with its base held still reaches 41 % of
 /// the held-out commands within 5 cm and 10°, against 29 % free (docs/RESULTS.md, session 21).
-/// Outside the window the trunk may move as the reach needs.
+/// Outside the window the trunk may move as the reach needs. At weight −50 it showed no effect
+/// over 250 iterations against a control run (session 22): the policy's own sway is a few
+/// cm/s, where a squared cost barely pulls, and most of what it charges in training is noise.
 pub fn base_motion(active: bool, lin_vel: &Vector3<f64>, ang_vel: &Vector3<f64>) -> f64 {
     if active {
         lin_vel.norm_squared() + ang_vel.norm_squared()
