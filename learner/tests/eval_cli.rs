@@ -192,11 +192,26 @@ fn wbc_eval_writes_every_output_deterministically() {
     let csv = std::fs::read_to_string(a.join("commands.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 6 * controllers.len() * 8);
     // The trunk's window speeds: empty for a failed command, zero with the base held, and
-    // the free policy's trunk moves (it stands on its legs).
+    // the free policy's trunk moves (it stands on its legs). The command's geometry is there
+    // for every command; standing still, the error over the window is where the end effector
+    // was when the command came (the zero action holds the arm where it is).
     let mut free_speed = 0.0;
+    let (mut zero_rows, mut zero_gap) = (0, (0.0, 0.0));
     for line in csv.lines().skip(1) {
         let f: Vec<&str> = line.split(',').collect();
-        assert_eq!(f.len(), 10, "{line}");
+        assert_eq!(f.len(), 14, "{line}");
+        let g: Vec<f64> = f[10..].iter().map(|v| v.parse().unwrap()).collect();
+        let (reach, turn, radius) = (g[0], g[1], g[2]);
+        assert!(
+            reach > 0.0 && (0.0..=180.0).contains(&turn) && radius >= 0.0,
+            "{line}"
+        );
+        if f[0] == "zero" && !f[5].is_empty() {
+            let (p, o): (f64, f64) = (f[5].parse().unwrap(), f[6].parse().unwrap());
+            zero_gap.0 += (p - reach).abs();
+            zero_gap.1 += (o - turn).abs();
+            zero_rows += 1;
+        }
         if f[5].is_empty() {
             assert!(f[8].is_empty() && f[9].is_empty(), "{line}");
             continue;
@@ -210,6 +225,13 @@ fn wbc_eval_writes_every_output_deterministically() {
         }
     }
     assert!(free_speed > 0.0, "the free policy's trunk never moved");
+    assert!(zero_rows > 0, "the zero action completed no command");
+    // The payload sags the arm a little under the zero action; on average it stays put.
+    let gap = (zero_gap.0 / zero_rows as f64, zero_gap.1 / zero_rows as f64);
+    assert!(
+        gap.0 < 2.0 && gap.1 < 3.0,
+        "zero action: window error vs reach {gap:?}"
+    );
     is_png(&a.join("error_distribution.png"));
     is_png(&a.join("error_vs_mass.png"));
 

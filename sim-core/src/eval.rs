@@ -720,6 +720,7 @@ mod tests {
             level: 0,
             col: 0,
             added_mass: 0.0,
+            start: Default::default(),
         }
     }
 

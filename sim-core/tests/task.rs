@@ -945,3 +945,47 @@ fn arm_rate_relabels_near_commands_only_within_its_reach() {
         );
     }
 }
+
+/// Each record carries where its command lay when it was drawn. Standing still (zero action,
+/// no noise or pushes), the window's error is that starting distance and angle, and the
+/// queued offsets (heading frame) come back as the target's radius from the trunk and, on flat
+/// ground, as height differences.
+#[test]
+fn command_records_carry_the_geometry_they_were_drawn_with() {
+    use nalgebra::{Translation3, UnitQuaternion, Vector3};
+    use sim_core::eval::{self, ZeroAction};
+    let mut env = make_env(&[TerrainKind::Flat], quiet_task(), 2);
+    let turned = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 1.0);
+    let commands = [
+        Isometry3::from_parts(Translation3::new(0.9, 0.0, 0.3), turned),
+        Isometry3::from_parts(
+            Translation3::new(0.0, 0.5, -0.1),
+            UnitQuaternion::identity(),
+        ),
+        Isometry3::from_parts(Translation3::new(-0.6, 0.8, 0.0), turned),
+        Isometry3::from_parts(Translation3::new(0.3, 0.0, 0.3), UnitQuaternion::identity()),
+    ];
+    let mut records = eval::run(&mut env, &mut ZeroAction, &commands, |_, _| {});
+    records.sort_by_key(|r| r.id);
+    assert_eq!(records.len(), 4);
+    let radius = [0.9, 0.5, 1.0, 0.3];
+    for (r, want) in records.iter().zip(radius) {
+        let (pos, ori) = r.errors.expect("standing still, no command fails");
+        let g = r.start;
+        assert!((g.radius - want).abs() < 0.03, "radius {g:?}, want {want}");
+        assert!(
+            (pos - g.reach).abs() < 0.02,
+            "window error {pos} vs reach {g:?}"
+        );
+        assert!(
+            (ori - g.turn.to_degrees()).abs() < 3.0,
+            "window error {ori}° vs turn {g:?}"
+        );
+    }
+    // Commands 0 and 3 both sit 0.3 m above the trunk; 1 is 0.4 m below them.
+    let h: Vec<f64> = records.iter().map(|r| r.start.height).collect();
+    assert!(
+        (h[0] - h[3]).abs() < 0.03 && (h[0] - h[1] - 0.4).abs() < 0.03,
+        "{h:?}"
+    );
+}

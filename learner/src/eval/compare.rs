@@ -15,7 +15,7 @@ use serde_json::Value;
 use sim_core::eval::{Summary, SUCCESS_ORI_DEG, SUCCESS_POS_CM};
 
 use super::protocol::ControllerKind;
-use super::report::{percent, COMMANDS_CSV_HEADER, COMMANDS_CSV_HEADER_V1};
+use super::report::{percent, COMMANDS_CSV_CORE};
 
 /// One evaluation to compare, `LABEL=DIR[:CONTROLLER]` on the command line: the policy of an
 /// earlier `--out` directory, or one of its baselines (`DIR:arm_ik`).
@@ -138,8 +138,14 @@ fn load(input: &Input) -> Result<Loaded, String> {
 fn read_scores(csv: &str, controller: &str) -> Result<Scores, String> {
     let mut lines = csv.lines();
     let head = lines.next().ok_or("empty file")?;
-    if head != COMMANDS_CSV_HEADER && head != COMMANDS_CSV_HEADER_V1 {
-        return Err(format!("header {head:?}, expected {COMMANDS_CSV_HEADER:?}"));
+    // Later columns were added over time; the ones read here have stayed first.
+    if head
+        .strip_prefix(COMMANDS_CSV_CORE)
+        .is_none_or(|rest| !rest.is_empty() && !rest.starts_with(','))
+    {
+        return Err(format!(
+            "header {head:?}, expected it to begin {COMMANDS_CSV_CORE:?}"
+        ));
     }
     let mut out = Scores::new();
     for (n, line) in lines.enumerate() {
@@ -269,6 +275,7 @@ pub fn markdown(inputs: &[Input], cells: &[Cell]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::eval::report::COMMANDS_CSV_HEADER;
 
     fn eval_dir(name: &str, seed: u64, scores: &[Option<(f64, f64)>]) -> Input {
         let dir = std::env::temp_dir().join(format!("wbc-compare-{name}-{}", std::process::id()));
@@ -279,7 +286,8 @@ mod tests {
                 (p.to_string(), o.to_string())
             });
             csv += &format!(
-                "policy,0-2,flat,,{i},{p},{o},1.0,2.5,3.0\narm_ik,0-2,flat,,{i},9,9,1.0,1.5,2.0\n"
+                "policy,0-2,flat,,{i},{p},{o},1.0,2.5,3.0,40,30,60,50\n\
+                 arm_ik,0-2,flat,,{i},9,9,1.0,1.5,2.0,40,30,60,50\n"
             );
         }
         std::fs::write(dir.join("commands.csv"), csv).unwrap();
@@ -347,9 +355,9 @@ mod tests {
         // Its results.json predates the success share: unknown, shown as a dash.
         assert!(cells[1].summary.success.is_nan());
         assert!(markdown(&[a.clone(), ik], &cells).contains("| 0/3 | — |"));
-        // A commands.csv written before the trunk-speed columns reads the same.
+        // A commands.csv written before the trunk-speed and geometry columns reads the same.
         let csv = std::fs::read_to_string(b.dir.join("commands.csv")).unwrap();
-        let v1: String = std::iter::once(COMMANDS_CSV_HEADER_V1.to_string())
+        let v1: String = std::iter::once(COMMANDS_CSV_CORE.to_string())
             .chain(csv.lines().skip(1).map(|l| {
                 let f: Vec<&str> = l.split(',').collect();
                 f[..8].join(",")
@@ -357,9 +365,14 @@ mod tests {
             .map(|l| l + "\n")
             .collect();
         std::fs::write(b.dir.join("commands.csv"), v1).unwrap();
-        let again = compare(&[a, b]).unwrap();
+        let again = compare(&[a.clone(), b.clone()]).unwrap();
         assert_eq!(again[1].paired_pos_mean_cm, 5.0);
         assert_eq!(again[1].summary.pos_mean_cm, 6.0);
+        // A header that only shares a prefix with the core columns is not one of ours.
+        let renamed = csv.replacen("added_mass_kg", "added_mass_kgs", 1);
+        std::fs::write(b.dir.join("commands.csv"), renamed).unwrap();
+        let e = compare(&[a, b]).unwrap_err();
+        assert!(e.contains("expected it to begin"), "{e}");
     }
 
     #[test]

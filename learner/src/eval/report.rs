@@ -107,18 +107,22 @@ pub fn results(protocol: ProtocolInfo, policy: PolicyInfo, runs: &[EvalRun]) -> 
     }
 }
 
-/// The columns of `commands.csv` before session 22 added the trunk speeds; `compare` reads
-/// files with either header (it needs only these columns).
-pub const COMMANDS_CSV_HEADER_V1: &str =
+/// The first columns of `commands.csv`, the ones `compare` reads back: every file written
+/// since they were set (before session 22 added the trunk speeds, session 23 the command's
+/// geometry) starts with them.
+pub const COMMANDS_CSV_CORE: &str =
     "controller,mass,terrain,level,command,pos_cm,ori_deg,added_mass_kg";
 
-/// The columns of `commands.csv` (`compare` reads them back).
-pub const COMMANDS_CSV_HEADER: &str =
-    "controller,mass,terrain,level,command,pos_cm,ori_deg,added_mass_kg,trunk_cm_s,trunk_deg_s";
+/// The columns of `commands.csv`: [`COMMANDS_CSV_CORE`], the trunk's window speeds, and where
+/// the command lay when it was drawn (`CommandStart`).
+pub const COMMANDS_CSV_HEADER: &str = "controller,mass,terrain,level,command,pos_cm,ori_deg,\
+     added_mass_kg,trunk_cm_s,trunk_deg_s,reach_cm,turn_deg,radius_cm,height_cm";
 
 /// One row per command: controller, mass, terrain, level, command index, errors (empty when
 /// the command failed), the added mass of its episode, the trunk's mean linear and angular
-/// speed over the window (empty when the command failed).
+/// speed over the window (empty when the command failed), and the command's geometry when it
+/// was drawn: end effector to target distance and angle, the target's horizontal distance
+/// from the trunk and its height above the ground.
 pub fn commands_csv(runs: &[EvalRun]) -> String {
     let mut s = format!("{COMMANDS_CSV_HEADER}\n");
     for r in runs {
@@ -138,13 +142,18 @@ pub fn commands_csv(runs: &[EvalRun]) -> String {
                 ),
                 None => (String::new(), String::new()),
             };
+            let g = &rec.start;
             let _ = writeln!(
                 s,
-                "{},{},{terrain},{level},{},{p},{o},{:.4},{v},{w}",
+                "{},{},{terrain},{level},{},{p},{o},{:.4},{v},{w},{:.2},{:.2},{:.2},{:.2}",
                 r.controller.name(),
                 r.mass,
                 rec.id.map(|i| i.to_string()).unwrap_or_default(),
-                rec.added_mass
+                rec.added_mass,
+                g.reach * 100.0,
+                g.turn.to_degrees(),
+                g.radius * 100.0,
+                g.height * 100.0,
             );
         }
     }

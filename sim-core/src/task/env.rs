@@ -62,6 +62,23 @@ pub struct CommandRecord {
     pub level: usize,
     pub col: usize,
     pub added_mass: f64,
+    /// Where the command asked the end effector to go, from where it was when it was drawn.
+    pub start: CommandStart,
+}
+
+/// A command's geometry when it is drawn: how far the end effector must move and turn, and
+/// where the target lies from the trunk and above the ground. What an evaluation's errors are
+/// broken down by (which commands the error comes from).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CommandStart {
+    /// End effector to target, position [m]: the window's position error had it not moved.
+    pub reach: f64,
+    /// End effector to target, rotation angle [rad].
+    pub turn: f64,
+    /// Target to the trunk, horizontal distance [m].
+    pub radius: f64,
+    /// Target above the highest ground near it [m] (the command sampler's clearance measure).
+    pub height: f64,
 }
 
 /// Running sums over the running command's tracking window.
@@ -123,6 +140,7 @@ struct TaskState {
     next_force: usize,
     next_push: usize,
     window: WindowSums,
+    start: CommandStart,
     command_errors: Vec<(f64, f64)>,
     reward_terms: [f64; NUM_TERMS],
     finished: Option<EpisodeStats>,
@@ -270,6 +288,7 @@ impl PoseTrackingEnv {
                 next_force: usize::MAX,
                 next_push: usize::MAX,
                 window: WindowSums::default(),
+                start: CommandStart::default(),
                 command_errors: Vec::with_capacity(4),
                 reward_terms: [0.0; NUM_TERMS],
                 finished: None,
@@ -567,9 +586,17 @@ fn new_command(ctx: &Ctx, sim: &RobotSim, task: &mut TaskState, rng: &mut ChaCha
             sample_command(&ctx.workspace, &ctx.config.commands, &base, ground, rng).0
         }
     };
+    let ee = ee_pose(ctx, sim);
+    let (reach, turn) = pose_error(&ee, &target);
+    task.start = CommandStart {
+        reach,
+        turn,
+        radius: (target.translation.vector - s.base_pos).xy().norm(),
+        height: target.translation.z - ground(target.translation.x, target.translation.y),
+    };
     task.target = target;
     task.target_kp = keypoints(&target, ctx.d.side);
-    task.best = distances(&keypoints(&ee_pose(ctx, sim), ctx.d.side), &task.target_kp);
+    task.best = distances(&keypoints(&ee, ctx.d.side), &task.target_kp);
     task.window = WindowSums::default();
 }
 
@@ -782,6 +809,7 @@ fn step_env(
             level: task.level,
             col: task.col,
             added_mass: task.added_mass,
+            start: task.start,
         });
         // Not when the episode ends on this very step (a failure on a command boundary): the
         // command would be drawn, never run and never recorded — lost from an evaluation's
@@ -822,6 +850,7 @@ fn finish_episode(
             level: task.level,
             col: task.col,
             added_mass: task.added_mass,
+            start: task.start,
         });
     }
     let n = task.command_errors.len();

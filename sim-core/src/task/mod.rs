@@ -13,6 +13,6 @@ pub mod rewards;
 pub mod workspace;
 
 pub use config::TaskConfig;
-pub use env::{CommandRecord, EpisodeEnd, EpisodeStats, PoseTrackingEnv, StepOutput};
+pub use env::{CommandRecord, CommandStart, EpisodeEnd, EpisodeStats, PoseTrackingEnv, StepOutput};
 pub use observation::{ObsGroup, ObsLayout};
 pub use workspace::Workspace;
