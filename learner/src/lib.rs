@@ -27,6 +27,7 @@ pub mod onnx;
 pub mod optim;
 pub mod perf;
 pub mod ppo;
+pub mod regear;
 pub mod rng;
 pub mod runner;
 pub mod storage;

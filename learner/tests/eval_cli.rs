@@ -234,6 +234,49 @@ fn wbc_eval_writes_every_output_deterministically() {
     );
     is_png(&a.join("error_distribution.png"));
     is_png(&a.join("error_vs_mass.png"));
+    is_png(&a.join("error_vs_time.png"));
+    // The error over command time: at its first step every command is running and its mean
+    // error is the mean reach of the commands (commands.csv), as drawn.
+    let course = std::fs::read_to_string(a.join("course.csv")).unwrap();
+    assert_eq!(
+        course.lines().next(),
+        Some("controller,mass,setup,time_s,pos_cm,ori_deg,commands")
+    );
+    let start: Vec<Vec<&str>> = course
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|f| f[3] == "0.00")
+        .collect();
+    assert_eq!(start.len(), 6 * controllers.len(), "one start per run");
+    for f in &start {
+        assert_eq!(f[6], "8", "every command is running at its start: {f:?}");
+        let reach: Vec<f64> = csv
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').collect::<Vec<_>>())
+            .filter(|g| g[0] == f[0] && g[1] == f[1])
+            .map(|g| g[10].parse().unwrap())
+            .collect();
+        let mean = reach.iter().sum::<f64>() / reach.len() as f64;
+        let pos: f64 = f[4].parse().unwrap();
+        assert!(
+            (pos - mean).abs() < 0.01,
+            "{f:?}: start {pos} vs reach {mean}"
+        );
+    }
+    // The IK baseline ends nearer than it started; the JSON and the table carry the times.
+    let ik = res["courses"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["controller"] == "arm_ik" && c["mass"] == "0-2")
+        .unwrap();
+    let pts = ik["points"].as_array().unwrap();
+    assert_eq!(pts.len(), 5, "{ik}");
+    let p = |k: usize| pts[k]["pos_mean_cm"].as_f64().unwrap();
+    assert!(p(4) < 0.5 * p(0), "IK over time: {ik}");
+    assert!(md.contains("## Error over command time"), "{md}");
 
     // Same seed, same everything: byte-identical results (extra outputs change nothing).
     let mut v = with_policy(&b);

@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::task::commands::body_transform;
 use crate::task::config::CommandConfig;
 use crate::task::ik::{self, IkConfig, WholeBodyIkConfig};
+use crate::task::keypoints::pose_error;
 use crate::task::{CommandRecord, PoseTrackingEnv, Workspace};
 
 /// `n` commands relative to the robot's heading frame at the moment each starts:
@@ -572,14 +573,108 @@ impl<C: Controller> Controller for TowardGoal<C> {
     }
 }
 
+/// The end effector's error over command time: at each control step since the command was
+/// drawn (step 0: the pose it was drawn at, whose error is [`crate::task::CommandStart`]'s
+/// reach and turn), the mean position and orientation error over the evaluation commands
+/// running at that step. A command that fails drops out from its failure on, so late steps
+/// average over the commands still running. Where the window's mean error is how far off a
+/// controller ends, this says whether it arrives late or settles off the target.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Course {
+    /// Control period [s].
+    pub dt: f64,
+    /// Per step of the command: summed position [m] and orientation [deg] error, and how many
+    /// commands were running.
+    pos: Vec<f64>,
+    ori_deg: Vec<f64>,
+    count: Vec<usize>,
+}
+
+/// One step of a [`Course`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct CoursePoint {
+    /// Time since the command was drawn [s].
+    pub time: f64,
+    pub pos_mean_cm: f64,
+    pub ori_mean_deg: f64,
+    /// Commands running at that time.
+    pub commands: usize,
+}
+
+impl Course {
+    /// An empty course for commands of `steps` control steps of `dt` seconds.
+    pub fn new(steps: usize, dt: f64) -> Self {
+        Self {
+            dt,
+            pos: vec![0.0; steps],
+            ori_deg: vec![0.0; steps],
+            count: vec![0; steps],
+        }
+    }
+
+    /// Adds the current error of every env running a queued evaluation command.
+    pub fn observe(&mut self, env: &PoseTrackingEnv) {
+        for i in 0..env.num_envs() {
+            let k = env.command_step(i);
+            if env.command_id(i).is_none() || k >= self.count.len() {
+                continue;
+            }
+            let (p, o) = pose_error(&env.sim(i).state().ee_pose, &env.target(i));
+            self.count[k] += 1;
+            self.pos[k] += p;
+            self.ori_deg[k] += o.to_degrees();
+        }
+    }
+
+    fn point(&self, k: usize) -> Option<CoursePoint> {
+        let n = *self.count.get(k)?;
+        (n > 0).then(|| CoursePoint {
+            time: k as f64 * self.dt,
+            pos_mean_cm: 100.0 * self.pos[k] / n as f64,
+            ori_mean_deg: self.ori_deg[k] / n as f64,
+            commands: n,
+        })
+    }
+
+    /// The steps at which at least one command was running, in time order.
+    pub fn points(&self) -> Vec<CoursePoint> {
+        (0..self.count.len())
+            .filter_map(|k| self.point(k))
+            .collect()
+    }
+
+    /// The step nearest `time` [s] (the last one for any later time), if a command ran then.
+    pub fn at(&self, time: f64) -> Option<CoursePoint> {
+        let k = (time / self.dt).round().max(0.0) as usize;
+        self.point(k.min(self.count.len().saturating_sub(1)))
+    }
+}
+
+/// What [`run_traced`] measured: one record per command, ordered by command index, and the
+/// error over command time.
+pub struct Traced {
+    pub records: Vec<CommandRecord>,
+    pub course: Course,
+}
+
 /// Runs `commands` through the env with `controller`; returns one record per command, ordered
 /// by command index. `progress` is called with (done, total) as commands complete.
 pub fn run(
     env: &mut PoseTrackingEnv,
     controller: &mut dyn Controller,
     commands: &[Isometry3<f64>],
-    mut progress: impl FnMut(usize, usize),
+    progress: impl FnMut(usize, usize),
 ) -> Vec<CommandRecord> {
+    run_traced(env, controller, commands, progress).records
+}
+
+/// [`run`], also tracing the error over command time ([`Course`]).
+pub fn run_traced(
+    env: &mut PoseTrackingEnv,
+    controller: &mut dyn Controller,
+    commands: &[Isometry3<f64>],
+    mut progress: impl FnMut(usize, usize),
+) -> Traced {
     let n = env.num_envs();
     for i in 0..n {
         env.queue_commands(
@@ -601,11 +696,14 @@ pub fn run(
     // against a bookkeeping bug turning into an endless loop.
     let period = (env.shared.config.command_period / env.control_dt()).round() as usize;
     let max_steps = (commands.len().div_ceil(n) + 2) * period * 2;
+    let mut course = Course::new(period, env.control_dt());
+    course.observe(env);
     let mut steps = 0;
     while done < commands.len() && steps < max_steps {
         steps += 1;
         controller.act(env, &mut actions);
         env.step(&actions);
+        course.observe(env);
         for r in env.drain_command_records() {
             if let Some(id) = r.id {
                 if records[id].is_none() {
@@ -624,7 +722,10 @@ pub fn run(
             "evaluation stopped before every command was scored"
         );
     }
-    records.into_iter().flatten().collect()
+    Traced {
+        records: records.into_iter().flatten().collect(),
+        course,
+    }
 }
 
 /// Error statistics of a set of command records. The statistics are NaN when every command

@@ -989,3 +989,56 @@ fn command_records_carry_the_geometry_they_were_drawn_with() {
         "{h:?}"
     );
 }
+
+/// The error over command time starts at each command's reach (the pose it was drawn at), is
+/// counted for every command at every step while none fails, and averages over the tracking
+/// window to what the command records score; an arm that tracks brings it down.
+#[test]
+fn evaluation_course_starts_at_the_reach_and_agrees_with_the_window() {
+    use nalgebra::{Translation3, UnitQuaternion, Vector3};
+    use sim_core::eval::{self, ArmIk, ZeroAction};
+    let task = quiet_task();
+    let turned = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 0.6);
+    let commands = [
+        Isometry3::from_parts(Translation3::new(0.6, 0.0, 0.3), turned),
+        Isometry3::from_parts(Translation3::new(0.4, 0.3, 0.1), UnitQuaternion::identity()),
+        Isometry3::from_parts(Translation3::new(0.5, -0.3, 0.2), turned),
+        Isometry3::from_parts(Translation3::new(0.3, 0.0, 0.4), UnitQuaternion::identity()),
+    ];
+    let mut env = make_env(&[TerrainKind::Flat], task.clone(), 2);
+    let zero = eval::run_traced(&mut env, &mut ZeroAction, &commands, |_, _| {});
+    let period = (task.command_period / env.control_dt()).round() as usize;
+    let points = zero.course.points();
+    assert_eq!(points.len(), period, "every step of the command is seen");
+    assert!(points.iter().all(|p| p.commands == 4), "{:?}", points[0]);
+    let reach = zero.records.iter().map(|r| r.start.reach).sum::<f64>() / 4.0;
+    assert!(
+        (points[0].pos_mean_cm - 100.0 * reach).abs() < 1e-6,
+        "start {:?} vs mean reach {reach}",
+        points[0]
+    );
+    let from = ((task.command_period - task.tracking_window) / env.control_dt()).round() as usize;
+    let window = &points[from + 1..];
+    let course_mean = window.iter().map(|p| p.pos_mean_cm).sum::<f64>() / window.len() as f64;
+    let record_mean = zero
+        .records
+        .iter()
+        .map(|r| r.errors.unwrap().0)
+        .sum::<f64>()
+        / 4.0;
+    assert!(
+        (course_mean - 100.0 * record_mean).abs() < 0.5,
+        "window: course {course_mean} cm vs records {} cm",
+        100.0 * record_mean
+    );
+    let mut env = make_env(&[TerrainKind::Flat], task, 2);
+    let ik = eval::run_traced(&mut env, &mut ArmIk::new(2), &commands, |_, _| {});
+    let (first, last) = (
+        ik.course.at(0.0).unwrap(),
+        ik.course.at(f64::INFINITY).unwrap(),
+    );
+    assert!(
+        last.pos_mean_cm < 0.3 * first.pos_mean_cm,
+        "IK: {first:?} -> {last:?}"
+    );
+}

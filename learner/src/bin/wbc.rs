@@ -159,6 +159,24 @@ enum Cmd {
         #[arg(long)]
         from: PathBuf,
     },
+    /// Multiply a trained policy's mean actions for one joint group by --gain (the rows of its
+    /// output layer), in target-velocity mode only: the env's clip keeps each target's speed
+    /// bound, so this raises the gain below the bound. The result is saved in
+    /// RUN_DIR/checkpoints (which must be empty) at the checkpoint's iteration; `wbc export`
+    /// bundles it, `wbc train` with the same --config continues it.
+    Regear {
+        #[command(flatten)]
+        run: RunArgs,
+        /// The checkpoint to regear.
+        #[arg(long)]
+        checkpoint: PathBuf,
+        /// The joint group whose actions to scale (a group of the robot config, e.g. arm).
+        #[arg(long)]
+        group: String,
+        /// The factor on those actions (> 0).
+        #[arg(long)]
+        gain: f64,
+    },
     /// Export the newest valid checkpoint of a run as a deployment bundle.
     Export {
         #[command(flatten)]
@@ -254,6 +272,48 @@ fn widen(config: &RunConfig, from: &RunConfig, checkpoint: &Path) -> Result<()> 
         new_actor.dim(),
         old_critic.dim(),
         new_critic.dim(),
+        path.display()
+    );
+    Ok(())
+}
+
+fn regear(config: &RunConfig, checkpoint: &Path, group: &str, gain: f64) -> Result<()> {
+    if config.sim.task.action_mode.is_position() {
+        bail!(
+            "regear needs task.action_mode = target_velocity: in position mode an action is a \
+             joint target, not a speed, and scaling it moves the targets instead of the gain"
+        );
+    }
+    let robot = sim_core::setup::load_robot(&config.sim.robot)?;
+    let columns = robot.group(group);
+    if columns.is_empty() {
+        bail!(
+            "the robot has no joint group {group:?} (its groups: {})",
+            robot
+                .config
+                .groups
+                .keys()
+                .cloned()
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    let ckpt = learner::Checkpoint::load(checkpoint, tch::Device::Cpu)?;
+    let mut regeared = learner::regear::regear_checkpoint(&ckpt, columns.clone(), gain)?;
+    regeared.meta.config = config.train.clone();
+    let dir = config.cluster.run_dir.join("checkpoints");
+    let mgr = CheckpointManager::new(&dir, config.train.runner.keep_last)?;
+    if !mgr.list()?.is_empty() {
+        bail!(
+            "{} already holds checkpoints: regear into a new run directory",
+            dir.display()
+        );
+    }
+    let path = mgr.save(&regeared)?;
+    eprintln!(
+        "regeared {} (iteration {}): actions {columns:?} ({group}) x {gain}; saved {}",
+        checkpoint.display(),
+        ckpt.meta.iteration,
         path.display()
     );
     Ok(())
@@ -591,6 +651,15 @@ fn main() -> Result<()> {
             let config = load_config(&run)?;
             let from = RunConfig::from_file(&from).map_err(|e| anyhow!(e))?;
             widen(&config, &from, &checkpoint)
+        }
+        Cmd::Regear {
+            run,
+            checkpoint,
+            group,
+            gain,
+        } => {
+            let config = load_config(&run)?;
+            regear(&config, &checkpoint, &group, gain)
         }
         Cmd::Export { run, out } => {
             let config = load_config(&run)?;

@@ -26,7 +26,8 @@ statistics.
 
 Outputs in --out: results.json (every summary: controller x mass x terrain [x level]),
 results.md (a Table-I-like table with the paper's 0-2 kg figure), commands.csv (every command),
-error_distribution.png, error_vs_mass.png, training_curves.png (with --run-dir, or --checkpoint
+course.csv (the mean error at every step of a command),
+error_distribution.png, error_vs_mass.png, error_vs_time.png, training_curves.png (with --run-dir, or --checkpoint
 RUN_DIR) and episodes.html (with --record N: open it in any browser).
 
 Physics runs on all cores (rayon; set RAYON_NUM_THREADS to limit). Text in the figures needs a
@@ -411,6 +412,7 @@ pub fn run(args: Args) -> Result<()> {
         )?,
         write("results.md", report::markdown(&results).as_bytes())?,
         write("commands.csv", report::commands_csv(&runs).as_bytes())?,
+        write("course.csv", report::course_csv(&runs).as_bytes())?,
     ];
     for (name, f) in [
         (
@@ -421,6 +423,13 @@ pub fn run(args: Args) -> Result<()> {
     ] {
         let p = out.join(name);
         f(&runs, &p).map_err(|e| anyhow!("{}: {e}", p.display()))?;
+        written.push(p);
+    }
+    {
+        let p = out.join("error_vs_time.png");
+        let t = &config.sim.task;
+        plots::error_vs_time(&runs, t.command_period - t.tracking_window, &p)
+            .map_err(|e| anyhow!("{}: {e}", p.display()))?;
         written.push(p);
     }
     if let Some(dir) = args.run_dir.clone().or(loaded.run_dir.clone()) {

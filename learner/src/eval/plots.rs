@@ -82,6 +82,26 @@ pub fn color(c: ControllerKind) -> RGBColor {
     }
 }
 
+/// The legend every figure draws: white box, black border, 14 px labels.
+fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    at: SeriesLabelPosition,
+) -> Result<(), String> {
+    chart
+        .configure_series_labels()
+        .label_font(font(14))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(at)
+        .draw()
+        .map_err(err)
+}
+
+/// A legend key: a short line in the series' colour.
+fn line_key(col: RGBColor) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
+    move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(3))
+}
+
 const PAPER_COLOR: RGBColor = RGBColor(214, 39, 40);
 
 /// Successful commands' (position [cm], orientation [deg]) errors.
@@ -225,20 +245,11 @@ fn histogram_panel(
             )))
             .map_err(err)?;
         if text {
-            s.label(c.title()).legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(3))
-            });
+            s.label(c.title()).legend(line_key(col));
         }
     }
     if text {
-        chart
-            .configure_series_labels()
-            .label_font(font(14))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(err)?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     }
     Ok(())
 }
@@ -330,14 +341,7 @@ fn box_panel(
         }
     }
     if text {
-        chart
-            .configure_series_labels()
-            .label_font(font(14))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperLeft)
-            .draw()
-            .map_err(err)?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
     }
     Ok(())
 }
@@ -574,9 +578,7 @@ pub fn error_vs_mass(runs: &[EvalRun], path: &Path) -> Result<(), String> {
                 .draw_series(LineSeries::new(fixed.clone(), col.stroke_width(2)))
                 .map_err(err)?;
             if text {
-                s.label(c.title()).legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(3))
-                });
+                s.label(c.title()).legend(line_key(col));
             }
             chart
                 .draw_series(fixed.iter().map(|&p| Circle::new(p, 5, col.filled())))
@@ -612,14 +614,102 @@ pub fn error_vs_mass(runs: &[EvalRun], path: &Path) -> Result<(), String> {
             }
         }
         if text {
-            chart
-                .configure_series_labels()
-                .label_font(font(14))
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .position(SeriesLabelPosition::UpperLeft)
-                .draw()
+            draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
+        }
+    }
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// `error_vs_time.png`: each controller's mean error over command time (the commands still
+/// running at each step) on the primary set-up at the first payload, the tracking window
+/// (from `window_from` [s]) shaded.
+pub fn error_vs_time(runs: &[EvalRun], window_from: f64, path: &Path) -> Result<(), String> {
+    let Some(primary) = primary_setup(runs) else {
+        return Err("no runs to plot".into());
+    };
+    let mass = masses(runs)[0];
+    let picked: Vec<&EvalRun> = runs
+        .iter()
+        .filter(|r| r.setup == *primary && r.mass == mass)
+        .collect();
+    let end = picked
+        .iter()
+        .filter_map(|r| r.course.points().last().map(|p| p.time))
+        .fold(0.0, f64::max)
+        .max(window_from)
+        + 0.1;
+    let root = BitMapBackend::new(path, (1400, 520)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let panels = root.split_evenly((1, 2));
+    let text = has_text();
+    for (j, (what, unit)) in [("position", "cm"), ("orientation", "deg")]
+        .into_iter()
+        .enumerate()
+    {
+        let lines: Vec<(ControllerKind, Vec<(f64, f64)>)> = picked
+            .iter()
+            .map(|r| {
+                let pts = r.course.points().into_iter().map(|p| {
+                    let v = if j == 0 {
+                        p.pos_mean_cm
+                    } else {
+                        p.ori_mean_deg
+                    };
+                    (p.time, v)
+                });
+                (r.controller, pts.collect())
+            })
+            .collect();
+        let top = lines
+            .iter()
+            .flat_map(|l| l.1.iter().map(|p| p.1))
+            .filter(|v| v.is_finite())
+            .fold(1.0, f64::max)
+            * 1.05;
+        let mut b = ChartBuilder::on(&panels[j]);
+        b.margin(12);
+        if text {
+            b.caption(
+                format!(
+                    "mean {what} error over the command ({}, {})",
+                    if *primary == Setup::Flat {
+                        "flat"
+                    } else {
+                        "all terrains"
+                    },
+                    mass_name(mass)
+                ),
+                font(20),
+            )
+            .x_label_area_size(40)
+            .y_label_area_size(55);
+        }
+        let mut chart = b.build_cartesian_2d(0.0..end, 0.0..top).map_err(err)?;
+        let mut mesh = chart.configure_mesh();
+        if text {
+            mesh.x_desc("time since the command was drawn [s] (shaded: tracking window)")
+                .y_desc(format!("mean error [{unit}]"))
+                .label_style(font(14));
+        }
+        mesh.draw().map_err(err)?;
+        chart
+            .draw_series(std::iter::once(Rectangle::new(
+                [(window_from, 0.0), (end, top)],
+                RGBColor(200, 200, 200).mix(0.3).filled(),
+            )))
+            .map_err(err)?;
+        for (c, pts) in &lines {
+            let col = color(*c);
+            let s = chart
+                .draw_series(LineSeries::new(pts.clone(), col.stroke_width(2)))
                 .map_err(err)?;
+            if text {
+                s.label(c.title()).legend(line_key(col));
+            }
+        }
+        if text {
+            draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         }
     }
     root.present().map_err(err)?;

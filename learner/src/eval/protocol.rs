@@ -9,7 +9,9 @@ use std::fmt;
 
 use nalgebra::Isometry3;
 use serde::Serialize;
-use sim_core::eval::{self, ArmIk, ArmRate, ArmRateConfig, Controller, WholeBodyIk, ZeroAction};
+use sim_core::eval::{
+    self, ArmIk, ArmRate, ArmRateConfig, Controller, Course, WholeBodyIk, ZeroAction,
+};
 use sim_core::setup::{SimAssets, SimConfig};
 use sim_core::task::config::{ActionMode, RandomizationConfig};
 use sim_core::task::ik::WholeBodyIkConfig;
@@ -314,6 +316,8 @@ pub struct EvalRun {
     pub records: Vec<CommandRecord>,
     /// Commands the run did not score (the env's safety cap stopped it).
     pub missing: usize,
+    /// The end effector's mean error over command time.
+    pub course: Course,
 }
 
 /// Builds the evaluation env `kind` runs in and, on a grid, spreads its envs over the rows.
@@ -409,13 +413,14 @@ pub fn run_one(
 ) -> Result<EvalRun, String> {
     let mut env = make_env(config, assets, setup, kind, num_envs, seed)?;
     let mut c = AnyController::new(kind, policy, &env)?;
-    let records = eval::run(&mut env, &mut c, commands, |done, _| progress.update(done));
+    let traced = eval::run_traced(&mut env, &mut c, commands, |done, _| progress.update(done));
     Ok(EvalRun {
         controller: kind,
         mass,
         setup: setup.clone(),
-        missing: commands.len() - records.len(),
-        records,
+        missing: commands.len() - traced.records.len(),
+        records: traced.records,
+        course: traced.course,
     })
 }
 

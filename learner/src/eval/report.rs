@@ -6,7 +6,7 @@
 use std::fmt::Write as _;
 
 use serde::Serialize;
-use sim_core::eval::{summarize, Summary, SUCCESS_ORI_DEG, SUCCESS_POS_CM};
+use sim_core::eval::{summarize, CoursePoint, Summary, SUCCESS_ORI_DEG, SUCCESS_POS_CM};
 
 use super::protocol::{groups, ControllerKind, EvalRun, MassSpec, Setup};
 
@@ -74,6 +74,59 @@ pub struct Results {
     pub policy: PolicyInfo,
     pub paper: PaperRef,
     pub results: Vec<Row>,
+    /// Each run's error over command time at [`COURSE_TIMES`] (every step: `course.csv`).
+    pub courses: Vec<CourseRow>,
+}
+
+/// Times into a command [s] that `results.md` and `results.json` give the error at: the
+/// command's start, 1 s, the window's opening (2 s), 3 s and its last step (any time past the
+/// end gives the last step).
+pub const COURSE_TIMES: [f64; 5] = [0.0, 1.0, 2.0, 3.0, f64::INFINITY];
+
+#[derive(Clone, Debug, Serialize)]
+pub struct CourseRow {
+    pub controller: ControllerKind,
+    pub mass: String,
+    /// The set-up's name: `flat`, or the grid of the other terrain kinds.
+    pub setup: String,
+    /// At each of [`COURSE_TIMES`]; `null` where no command ran then.
+    pub points: Vec<Option<CoursePoint>>,
+}
+
+pub fn course_rows(runs: &[EvalRun]) -> Vec<CourseRow> {
+    runs.iter()
+        .map(|r| CourseRow {
+            controller: r.controller,
+            mass: r.mass.to_string(),
+            setup: r.setup.name(),
+            points: COURSE_TIMES.iter().map(|&t| r.course.at(t)).collect(),
+        })
+        .collect()
+}
+
+/// The columns of `course.csv`.
+pub const COURSE_CSV_HEADER: &str = "controller,mass,setup,time_s,pos_cm,ori_deg,commands";
+
+/// One row per run and control step of a command: the mean error of the commands running at
+/// that time since their start (`sim_core::eval::Course`).
+pub fn course_csv(runs: &[EvalRun]) -> String {
+    let mut s = format!("{COURSE_CSV_HEADER}\n");
+    for r in runs {
+        for p in r.course.points() {
+            let _ = writeln!(
+                s,
+                "{},{},\"{}\",{:.2},{:.4},{:.4},{}",
+                r.controller.name(),
+                r.mass,
+                r.setup.name(),
+                p.time,
+                p.pos_mean_cm,
+                p.ori_mean_deg,
+                p.commands
+            );
+        }
+    }
+    s
 }
 
 pub fn rows(runs: &[EvalRun]) -> Vec<Row> {
@@ -104,6 +157,7 @@ pub fn results(protocol: ProtocolInfo, policy: PolicyInfo, runs: &[EvalRun]) -> 
             source: PAPER_SOURCE,
         },
         results: rows(runs),
+        courses: course_rows(runs),
     }
 }
 
@@ -158,6 +212,56 @@ pub fn commands_csv(runs: &[EvalRun]) -> String {
         }
     }
     s
+}
+
+/// The error over command time on flat ground, one row per controller and payload.
+fn course_table(s: &mut String, res: &Results) {
+    let flat: Vec<&CourseRow> = res.courses.iter().filter(|c| c.setup == "flat").collect();
+    if flat.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "## Error over command time, flat terrain: mean pos [cm] / ori [°] of the commands \
+         running\n"
+    );
+    let head: Vec<String> = COURSE_TIMES
+        .iter()
+        .map(|&t| {
+            if t == 0.0 {
+                "start".to_string()
+            } else if t.is_finite() {
+                format!("{t} s")
+            } else {
+                "last step".into()
+            }
+        })
+        .collect();
+    let _ = writeln!(s, "| controller | payload [kg] | {} |", head.join(" | "));
+    let _ = writeln!(s, "|---|---|{}", "---|".repeat(head.len()));
+    for c in flat {
+        let cells: Vec<String> = c
+            .points
+            .iter()
+            .map(|p| match p {
+                Some(p) => format!("{} / {}", num(p.pos_mean_cm), num(p.ori_mean_deg)),
+                None => "—".into(),
+            })
+            .collect();
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} |",
+            c.controller.title(),
+            mass_label(&c.mass),
+            cells.join(" | ")
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nThe start is each command's error when it is drawn; the tracking window is the last {} s \
+         of {} s. A command that fails drops out from then on.\n",
+        res.protocol.tracking_window_s, res.protocol.command_period_s
+    );
 }
 
 fn num(v: f64) -> String {
@@ -421,10 +525,12 @@ pub fn markdown(res: &Results) -> String {
              below the ground.\n"
         );
     }
+    course_table(&mut s, res);
     let _ = writeln!(
         s,
-        "Figures: `error_distribution.png`, `error_vs_mass.png` (and `training_curves.png` with \
-         --run-dir). Every summary: `results.json`; every command: `commands.csv`."
+        "Figures: `error_distribution.png`, `error_vs_mass.png`, `error_vs_time.png` (and \
+         `training_curves.png` with --run-dir). Every summary: `results.json`; every command: \
+         `commands.csv`; the error at every step of a command: `course.csv`."
     );
     s
 }

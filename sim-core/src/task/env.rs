@@ -433,6 +433,12 @@ impl PoseTrackingEnv {
         self.tasks[i].step % self.shared.d.command_steps
     }
 
+    /// The queued-set index of env `i`'s running command (`None` for one the env sampled
+    /// itself).
+    pub fn command_id(&self, i: usize) -> Option<usize> {
+        self.tasks[i].current_id
+    }
+
     /// Which command of its episode env `i` is on (0 = the first).
     pub fn command_index(&self, i: usize) -> usize {
         self.tasks[i].step / self.shared.d.command_steps

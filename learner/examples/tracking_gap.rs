@@ -1,0 +1,152 @@
+//! Diagnostic: how much of a policy's pose error is the joints not reaching their targets.
+//! Runs a checkpoint's policy on flat evaluation commands (0–2 kg unless given) and, over every tracking
+//! window, compares the end effector's error with the error it would have if every arm joint
+//! sat at its commanded target (forward kinematics of the targets on the measured base).
+//! Also prints the arm joints' mean |target − position| in the window, by the target's height
+//! above the base. (The error over the whole command is `wbc-eval`'s `course.csv`.)
+//! `ARM_GAIN=k` multiplies the policy's arm actions by k (clipped to ±1): whether the policy's
+//! own gain near the target is what sets how fast it closes the last centimetres.
+//! `cargo run --release -p learner --example tracking_gap -- CKPT CONFIG [COMMANDS [LO-HI kg]]`
+use learner::checkpoint::Checkpoint;
+use learner::cluster::RunConfig;
+use learner::eval::protocol::{eval_sim_config, MassSpec, Setup};
+use learner::eval::PolicyController;
+use learner::model::ActorCritic;
+use nalgebra::{Isometry3, Translation3};
+use sim_core::eval::{self, Controller};
+use sim_core::task::ik::ee_in_base;
+use sim_core::task::keypoints::pose_error;
+use sim_core::task::PoseTrackingEnv;
+use tch::Device;
+
+#[derive(Default, Clone)]
+struct Sums {
+    n: usize,
+    pos: f64,
+    ori: f64,
+    pos_int: f64,
+    ori_int: f64,
+    fk_check: f64,
+    lag: [f64; 6],
+}
+
+struct Diag {
+    policy: PolicyController,
+    arm: std::ops::Range<usize>,
+    window_from: usize,
+    /// Factor on the policy's arm actions (`ARM_GAIN`, 1 = as trained).
+    arm_gain: f32,
+    /// By the target's height above the base origin: < 0.2, 0.2–0.6, ≥ 0.6 m.
+    bins: Vec<Sums>,
+}
+
+impl Controller for Diag {
+    fn act(&mut self, env: &PoseTrackingEnv, actions: &mut [f32]) {
+        let (n, ad) = (env.num_envs(), env.action_dim());
+        let robot = &env.shared.robot;
+        for i in 0..n {
+            // The state after the last step, with the targets that step applied.
+            if env.command_step(i) <= self.window_from {
+                continue;
+            }
+            let s = env.sim(i).state();
+            let base = Isometry3::from_parts(Translation3::from(s.base_pos), s.base_rot);
+            let target = env.target(i);
+            let fk = base * ee_in_base(robot, &s.q);
+            let intended = base * ee_in_base(robot, env.joint_targets(i));
+            let (p, o) = pose_error(&s.ee_pose, &target);
+            let (pi, oi) = pose_error(&intended, &target);
+            let h = (base.inverse() * target).translation.z;
+            let b = if h < 0.2 {
+                0
+            } else if h < 0.6 {
+                1
+            } else {
+                2
+            };
+            let sum = &mut self.bins[b];
+            sum.n += 1;
+            sum.pos += p;
+            sum.ori += o.to_degrees();
+            sum.pos_int += pi;
+            sum.ori_int += oi.to_degrees();
+            sum.fk_check += pose_error(&fk, &s.ee_pose).0;
+            for (k, j) in self.arm.clone().enumerate() {
+                sum.lag[k] += (env.joint_targets(i)[j] - s.q[j]).abs();
+            }
+        }
+        self.policy.act(env, actions);
+        if self.arm_gain != 1.0 {
+            for a in actions.chunks_mut(ad) {
+                for v in &mut a[self.arm.clone()] {
+                    *v = (*v * self.arm_gain).clamp(-1.0, 1.0);
+                }
+            }
+        }
+    }
+}
+
+fn main() -> anyhow::Result<()> {
+    let args: Vec<String> = std::env::args().collect();
+    let ckpt = Checkpoint::load(std::path::Path::new(&args[1]), Device::Cpu)?;
+    let config =
+        RunConfig::from_file(std::path::Path::new(&args[2])).map_err(anyhow::Error::msg)?;
+    let n_cmd: usize = args.get(3).map_or(128, |s| s.parse().unwrap());
+    let (lo, hi): (f64, f64) = match args.get(4) {
+        Some(r) => {
+            let (a, b) = r.split_once('-').expect("MASSES: LO-HI [kg]");
+            (a.parse()?, b.parse()?)
+        }
+        None => (0.0, 2.0),
+    };
+    let ac = ActorCritic::from_checkpoint(&ckpt, Device::Cpu)?;
+    let sim = eval_sim_config(&config.sim, &Setup::Flat, MassSpec::Uniform(lo, hi));
+    let assets = sim.assets().map_err(anyhow::Error::msg)?;
+    let envs = 32;
+    let mut env = sim.make_env(&assets, envs, 0).map_err(anyhow::Error::msg)?;
+    let commands = eval::command_set(&env.shared.workspace, &sim.task.commands, n_cmd, 1);
+    let t = &sim.task;
+    let dt = env.control_dt();
+    let window_from = ((t.command_period - t.tracking_window) / dt).round() as usize;
+    let mut diag = Diag {
+        policy: PolicyController::new(&ac.policy).map_err(anyhow::Error::msg)?,
+        arm: env.shared.robot.group("arm"),
+        window_from,
+        arm_gain: std::env::var("ARM_GAIN").map_or(Ok(1.0), |v| v.parse())?,
+        bins: vec![Sums::default(); 3],
+    };
+    let rec = eval::run(&mut env, &mut diag, &commands, |_, _| {});
+    println!("policy: {:?}", eval::summarize(&rec));
+    let names = ["target z < 0.2 m", "0.2-0.6 m", ">= 0.6 m"];
+    let mut all = Sums::default();
+    for (name, s) in names.iter().zip(&diag.bins) {
+        report(name, s);
+        all.n += s.n;
+        all.pos += s.pos;
+        all.ori += s.ori;
+        all.pos_int += s.pos_int;
+        all.ori_int += s.ori_int;
+        all.fk_check += s.fk_check;
+        for k in 0..6 {
+            all.lag[k] += s.lag[k];
+        }
+    }
+    report("all", &all);
+    Ok(())
+}
+
+fn report(name: &str, s: &Sums) {
+    let n = s.n.max(1) as f64;
+    let lag: Vec<String> = s.lag.iter().map(|l| format!("{:.3}", l / n)).collect();
+    println!(
+        "{name:>18} ({:>6} window steps): measured {:.2} cm / {:.2} deg, at the targets {:.2} cm / {:.2} deg; \
+         fk check {:.3} cm; arm |target-q| [rad] {}",
+        s.n,
+        100.0 * s.pos / n,
+        s.ori / n,
+        100.0 * s.pos_int / n,
+        s.ori_int / n,
+        100.0 * s.fk_check / n,
+        lag.join(" ")
+    );
+}
