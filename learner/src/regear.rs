@@ -6,7 +6,8 @@
 //! clip holds the speed at its bound, so the bound is unchanged and only the gain below it
 //! rises. Session 24 found the shipped policy's arm under-geared this way: its error still falls
 //! at the end of each command (8 cm at 4 s against 10.4 cm over the window), and twice to three
-//! times its arm actions at evaluation cut the held-out mean by 1.5 cm (docs/RESULTS.md).
+//! times its arm actions at evaluation cut the held-out mean by 1.5 cm, and twice its leg
+//! actions on top of that held the trunk stiller and fell less (docs/RESULTS.md).
 //!
 //! The Adam moments of the scaled rows follow the reparametrisation (the gradient with respect
 //! to `k·w` is `1/k` that with respect to `w`): first moments divided by `k`, second by `k²`,
