@@ -1,6 +1,6 @@
 //! Diagnostic: how much of a policy's pose error is the joints not reaching their targets.
-//! Runs a checkpoint's policy on flat evaluation commands (0–2 kg unless given) and, over every tracking
-//! window, compares the end effector's error with the error it would have if every arm joint
+//! Runs a checkpoint's policy on flat evaluation commands (0–2 kg unless given) and, over
+//! every tracking window, compares the end effector's error with the error it would have if every arm joint
 //! sat at its commanded target (forward kinematics of the targets on the measured base).
 //! Also prints the arm joints' mean |target − position| in the window, by the target's height
 //! above the base. (The error over the whole command is `wbc-eval`'s `course.csv`.)
@@ -28,6 +28,18 @@ struct Sums {
     ori_int: f64,
     fk_check: f64,
     lag: [f64; 6],
+}
+
+impl Sums {
+    fn merge(&mut self, o: &Sums) {
+        self.n += o.n;
+        self.pos += o.pos;
+        self.ori += o.ori;
+        self.pos_int += o.pos_int;
+        self.ori_int += o.ori_int;
+        self.fk_check += o.fk_check;
+        self.lag.iter_mut().zip(o.lag).for_each(|(a, b)| *a += b);
+    }
 }
 
 struct Diag {
@@ -121,15 +133,7 @@ fn main() -> anyhow::Result<()> {
     let mut all = Sums::default();
     for (name, s) in names.iter().zip(&diag.bins) {
         report(name, s);
-        all.n += s.n;
-        all.pos += s.pos;
-        all.ori += s.ori;
-        all.pos_int += s.pos_int;
-        all.ori_int += s.ori_int;
-        all.fk_check += s.fk_check;
-        for k in 0..6 {
-            all.lag[k] += s.lag[k];
-        }
+        all.merge(s);
     }
     report("all", &all);
     Ok(())

@@ -579,10 +579,10 @@ impl<C: Controller> Controller for TowardGoal<C> {
 /// running at that step. A command that fails drops out from its failure on, so late steps
 /// average over the commands still running. Where the window's mean error is how far off a
 /// controller ends, this says whether it arrives late or settles off the target.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Course {
     /// Control period [s].
-    pub dt: f64,
+    dt: f64,
     /// Per step of the command: summed position [m] and orientation [deg] error, and how many
     /// commands were running.
     pos: Vec<f64>,

@@ -233,6 +233,20 @@ fn export(config: &RunConfig, robot: &sim_core::robot::Robot, out: &Path) -> Res
     Ok(())
 }
 
+/// Saves a checkpoint made offline (`verb`: widen, regear) as the first of the config's run
+/// directory, which must hold none: `wbc train` on it then resumes from exactly this one.
+fn save_as_new_run(config: &RunConfig, ckpt: &learner::Checkpoint, verb: &str) -> Result<PathBuf> {
+    let dir = config.cluster.run_dir.join("checkpoints");
+    let mgr = CheckpointManager::new(&dir, config.train.runner.keep_last)?;
+    if !mgr.list()?.is_empty() {
+        bail!(
+            "{} already holds checkpoints: {verb} into a new run directory",
+            dir.display()
+        );
+    }
+    Ok(mgr.save(ckpt)?)
+}
+
 fn widen(config: &RunConfig, from: &RunConfig, checkpoint: &Path) -> Result<()> {
     use learner::widen::{added_groups, widen_checkpoint};
     let (old_actor, old_critic, _) = layouts_of(from).map_err(|e| anyhow!(e))?;
@@ -252,17 +266,7 @@ fn widen(config: &RunConfig, from: &RunConfig, checkpoint: &Path) -> Result<()> 
         (&old_critic, &new_critic),
         config.train.clone(),
     )?;
-    let mgr = CheckpointManager::new(
-        config.cluster.run_dir.join("checkpoints"),
-        config.train.runner.keep_last,
-    )?;
-    if !mgr.list()?.is_empty() {
-        bail!(
-            "{} already holds checkpoints: widen into a new run directory",
-            config.cluster.run_dir.join("checkpoints").display()
-        );
-    }
-    let path = mgr.save(&widened)?;
+    let path = save_as_new_run(config, &widened, "widen")?;
     eprintln!(
         "widened {} (iteration {}): actor {} -> {} inputs (added {added:?}), critic {} -> {} \
          (added {added_critic:?}); saved {}",
@@ -301,15 +305,7 @@ fn regear(config: &RunConfig, checkpoint: &Path, group: &str, gain: f64) -> Resu
     let ckpt = learner::Checkpoint::load(checkpoint, tch::Device::Cpu)?;
     let mut regeared = learner::regear::regear_checkpoint(&ckpt, columns.clone(), gain)?;
     regeared.meta.config = config.train.clone();
-    let dir = config.cluster.run_dir.join("checkpoints");
-    let mgr = CheckpointManager::new(&dir, config.train.runner.keep_last)?;
-    if !mgr.list()?.is_empty() {
-        bail!(
-            "{} already holds checkpoints: regear into a new run directory",
-            dir.display()
-        );
-    }
-    let path = mgr.save(&regeared)?;
+    let path = save_as_new_run(config, &regeared, "regear")?;
     eprintln!(
         "regeared {} (iteration {}): actions {columns:?} ({group}) x {gain}; saved {}",
         checkpoint.display(),

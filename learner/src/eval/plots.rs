@@ -12,6 +12,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::register_font;
 
+use sim_core::eval::CoursePoint;
+
 use super::curves::Scalars;
 use super::protocol::{ControllerKind, EvalRun, MassSpec, Setup};
 use super::report::{PAPER_ORI_DEG, PAPER_POS_CM};
@@ -147,6 +149,15 @@ fn primary_setup(runs: &[EvalRun]) -> Option<&Setup> {
         .map(|r| &r.setup)
         .find(|s| **s == Setup::Flat)
         .or(runs.first().map(|r| &r.setup))
+}
+
+/// What a figure's primary set-up is called in its captions.
+fn setup_label(primary: &Setup) -> &'static str {
+    if *primary == Setup::Flat {
+        "flat"
+    } else {
+        "all terrains"
+    }
 }
 
 fn controllers(runs: &[EvalRun]) -> Vec<ControllerKind> {
@@ -384,11 +395,7 @@ pub fn error_distribution(runs: &[EvalRun], path: &Path) -> Result<(), String> {
             .filter(|r| r.controller == c && r.mass == m && r.setup == *s)
             .collect()
     };
-    let where_ = if *primary == Setup::Flat {
-        "flat".to_string()
-    } else {
-        "all terrains".to_string()
-    };
+    let where_ = setup_label(primary);
     // Row 1: histograms at the first payload.
     let m0 = ms[0];
     for (j, (what, unit)) in [("position", "cm"), ("orientation", "deg")]
@@ -543,14 +550,7 @@ pub fn error_vs_mass(runs: &[EvalRun], path: &Path) -> Result<(), String> {
         b.margin(12);
         if text {
             b.caption(
-                format!(
-                    "mean {what} error vs payload ({})",
-                    if *primary == Setup::Flat {
-                        "flat"
-                    } else {
-                        "all terrains"
-                    }
-                ),
+                format!("mean {what} error vs payload ({})", setup_label(primary)),
                 font(20),
             )
             .x_label_area_size(40)
@@ -629,13 +629,15 @@ pub fn error_vs_time(runs: &[EvalRun], window_from: f64, path: &Path) -> Result<
         return Err("no runs to plot".into());
     };
     let mass = masses(runs)[0];
-    let picked: Vec<&EvalRun> = runs
+    // (controller, its course's points), each course read once.
+    let picked: Vec<(ControllerKind, Vec<CoursePoint>)> = runs
         .iter()
         .filter(|r| r.setup == *primary && r.mass == mass)
+        .map(|r| (r.controller, r.course.points()))
         .collect();
     let end = picked
         .iter()
-        .filter_map(|r| r.course.points().last().map(|p| p.time))
+        .filter_map(|(_, pts)| pts.last().map(|p| p.time))
         .fold(0.0, f64::max)
         .max(window_from)
         + 0.1;
@@ -649,16 +651,15 @@ pub fn error_vs_time(runs: &[EvalRun], window_from: f64, path: &Path) -> Result<
     {
         let lines: Vec<(ControllerKind, Vec<(f64, f64)>)> = picked
             .iter()
-            .map(|r| {
-                let pts = r.course.points().into_iter().map(|p| {
-                    let v = if j == 0 {
+            .map(|(c, pts)| {
+                let v = |p: &CoursePoint| {
+                    if j == 0 {
                         p.pos_mean_cm
                     } else {
                         p.ori_mean_deg
-                    };
-                    (p.time, v)
-                });
-                (r.controller, pts.collect())
+                    }
+                };
+                (*c, pts.iter().map(|p| (p.time, v(p))).collect())
             })
             .collect();
         let top = lines
@@ -673,11 +674,7 @@ pub fn error_vs_time(runs: &[EvalRun], window_from: f64, path: &Path) -> Result<
             b.caption(
                 format!(
                     "mean {what} error over the command ({}, {})",
-                    if *primary == Setup::Flat {
-                        "flat"
-                    } else {
-                        "all terrains"
-                    },
+                    setup_label(primary),
                     mass_name(mass)
                 ),
                 font(20),
