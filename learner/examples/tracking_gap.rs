@@ -6,6 +6,10 @@
 //! above the base. (The error over the whole command is `wbc-eval`'s `course.csv`.)
 //! `ARM_GAIN=k` multiplies the policy's arm actions by k (clipped to ±1): whether the policy's
 //! own gain near the target is what sets how fast it closes the last centimetres.
+//! `EXPERT_MIX=b` adds b times the arm resolved-rate expert's arm actions to the policy's
+//! (clipped to ±1): whether a model-based feedback term on top of the policy lowers where it
+//! settles. `LOCAL_MIX=b` (radius `LOCAL_RADIUS` m, default 0.3) adds only the local law,
+//! b · 4 · Jᵀ(JJᵀ+λ²I)⁻¹e on the measured arm, fading out linearly to zero at that position error.
 //! `cargo run --release -p learner --example tracking_gap -- CKPT CONFIG [COMMANDS [LO-HI kg]]`
 use learner::checkpoint::Checkpoint;
 use learner::cluster::RunConfig;
@@ -13,7 +17,7 @@ use learner::eval::protocol::{eval_sim_config, MassSpec, Setup};
 use learner::eval::PolicyController;
 use learner::model::ActorCritic;
 use nalgebra::{Isometry3, Translation3};
-use sim_core::eval::{self, Controller};
+use sim_core::eval::{self, ArmRate, ArmRateConfig, Controller};
 use sim_core::task::ik::ee_in_base;
 use sim_core::task::keypoints::pose_error;
 use sim_core::task::PoseTrackingEnv;
@@ -48,6 +52,10 @@ struct Diag {
     window_from: usize,
     /// Factor on the policy's arm actions (`ARM_GAIN`, 1 = as trained).
     arm_gain: f32,
+    /// The expert whose arm actions are added (`EXPERT_MIX`), its factor and a buffer.
+    mix: Option<(ArmRate, f32, Vec<f32>)>,
+    /// `LOCAL_MIX` and `LOCAL_RADIUS`.
+    local: Option<(f64, f64)>,
     /// By the target's height above the base origin: < 0.2, 0.2–0.6, ≥ 0.6 m.
     bins: Vec<Sums>,
 }
@@ -95,6 +103,34 @@ impl Controller for Diag {
                 }
             }
         }
+        if let Some((b, radius)) = self.local {
+            let arm: Vec<usize> = self.arm.clone().collect();
+            let c = sim_core::task::ik::IkConfig::default();
+            let rates = env.max_rates().expect("a target-velocity env");
+            for (i, a) in actions.chunks_mut(ad).enumerate() {
+                let s = env.sim(i).state();
+                let base = Isometry3::from_parts(Translation3::from(s.base_pos), s.base_rot);
+                let mut q = s.q.clone();
+                let target = base.inverse() * env.target(i);
+                if let Some((dq, e)) =
+                    sim_core::task::ik::dls_step(robot, &arm, &target, &mut q, &c)
+                {
+                    let w = (1.0 - e.fixed_rows::<3>(0).norm() / radius).clamp(0.0, 1.0);
+                    for (k, &j) in arm.iter().enumerate() {
+                        a[j] = (a[j] + (w * b * 4.0 * dq[k] / rates[j]) as f32).clamp(-1.0, 1.0);
+                    }
+                }
+            }
+        }
+        if let Some((expert, b, buf)) = &mut self.mix {
+            buf.resize(actions.len(), 0.0);
+            expert.act(env, buf);
+            for (a, e) in actions.chunks_mut(ad).zip(buf.chunks(ad)) {
+                for j in self.arm.clone() {
+                    a[j] = (a[j] + *b * e[j]).clamp(-1.0, 1.0);
+                }
+            }
+        }
     }
 }
 
@@ -125,6 +161,21 @@ fn main() -> anyhow::Result<()> {
         arm: env.shared.robot.group("arm"),
         window_from,
         arm_gain: std::env::var("ARM_GAIN").map_or(Ok(1.0), |v| v.parse())?,
+        mix: match std::env::var("EXPERT_MIX") {
+            Ok(v) => Some((
+                ArmRate::new(envs, ArmRateConfig::default()),
+                v.parse()?,
+                Vec::new(),
+            )),
+            Err(_) => None,
+        },
+        local: match std::env::var("LOCAL_MIX") {
+            Ok(v) => Some((
+                v.parse()?,
+                std::env::var("LOCAL_RADIUS").map_or(Ok(0.3), |r| r.parse())?,
+            )),
+            Err(_) => None,
+        },
         bins: vec![Sums::default(); 3],
     };
     let rec = eval::run(&mut env, &mut diag, &commands, |_, _| {});

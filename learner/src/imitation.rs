@@ -21,6 +21,9 @@
 //! --init`) whose own states are the ones to label.
 //! `anchor_rows` > 0 keeps that many of the newest rows nearer than `near_distance` as an
 //! [`ImitationAnchor`], the rows of the imitation term PPO may keep beside its loss.
+//! An expert that corrects ([`Relabel::corrects`], e.g. `sim_core::eval::ArmCorrection`)
+//! makes it a residual step: every label is the policy's own action plus the expert's, so the
+//! policy is taught only where the correction is non-zero and keeps the rest of what it knew.
 
 use std::time::Instant;
 
@@ -317,6 +320,14 @@ pub fn imitate(
             config.steps_per_round * n * (1 + config.relabels)
         )));
     }
+    let corrects = expert.corrects();
+    if corrects && config.relabels > 0 {
+        return Err(Error::Config(
+            "imitation: a correcting expert adds to the policy's own action, which relabelled \
+             rows do not have; use relabels = 0"
+                .into(),
+        ));
+    }
     if (policy.obs_dim(), policy.action_dim()) != (od, ad) {
         return Err(Error::Data(format!(
             "policy is {}→{}, the env {od}→{ad}",
@@ -371,6 +382,14 @@ pub fn imitate(
                 .to_kind(Kind::Float)
                 .contiguous()
                 .copy_data(&mut own, n * ad);
+            if corrects {
+                // A residual step: the teacher is the policy plus the correction. Not clipped
+                // here: the env clips what it executes, and a regeared policy's mean lies
+                // beyond the clip by design, which a clipped label would pull back in.
+                for (l, &o) in labels.iter_mut().zip(&own) {
+                    *l += o;
+                }
+            }
             (Tensor::randn([(n * ad) as i64], (Kind::Float, Device::Cpu)) * config.noise_std)
                 .copy_data(&mut noise, n * ad);
             for i in 0..n {

@@ -214,6 +214,102 @@ fn an_untrusted_expert_leaves_the_policy_to_itself() {
     );
 }
 
+/// Adds `by` to action column `column` of every env: a correction (`Relabel::corrects`).
+struct Nudge {
+    column: usize,
+    by: f32,
+}
+
+impl Relabel for Nudge {
+    fn corrects(&self) -> bool {
+        true
+    }
+}
+
+impl Controller for Nudge {
+    fn act(&mut self, env: &PoseTrackingEnv, actions: &mut [f32]) {
+        for a in actions.chunks_mut(env.action_dim()) {
+            a.fill(0.0);
+            a[self.column] = self.by;
+        }
+    }
+}
+
+#[test]
+fn a_correcting_expert_moves_the_policy_by_its_correction_only() {
+    tch::set_num_threads(1);
+    let config = smoke();
+    let assets = config.sim.assets().unwrap();
+    let n = 8;
+    let mut env = config.sim.make_env(&assets, n, 7).unwrap();
+    let (od, ad) = (env.obs_dim(), env.action_dim());
+    let model = common::model_for(&config.train.model, &env, 7);
+    let probe = tch::Tensor::from_slice(env.observations()).view([n as i64, od as i64]);
+    let before = model.policy.act_inference(&probe);
+    let c = ImitationConfig {
+        rounds: 1,
+        steps_per_round: 30,
+        epochs: 40,
+        mini_batch: 64,
+        learning_rate: 3e-3,
+        max_samples: 10_000,
+        noise_std: 0.1,
+        relabels: 0,
+        expert_share: 0.5,
+        near_weight: 1.0,
+        near_distance: 0.15,
+        anchor_rows: 0,
+        seed: 7,
+    };
+    // No correction: every label is the policy's own action, so nothing moves.
+    let mut zero = Nudge { column: 2, by: 0.0 };
+    let stats = imitate(&mut env, &mut zero, &model.policy, &c, |_| {})
+        .unwrap()
+        .rounds;
+    assert!(stats[0].mse_new_states < 1e-10, "{stats:?}");
+    let moved = (model.policy.act_inference(&probe) - &before)
+        .abs()
+        .max()
+        .double_value(&[]);
+    assert!(
+        moved < 1e-6,
+        "a zero correction moved the policy by {moved}"
+    );
+
+    // A correction of 0.2 on one column: that column rises by about 0.2, the others stay.
+    let mut nudge = Nudge { column: 2, by: 0.2 };
+    let stats = imitate(&mut env, &mut nudge, &model.policy, &c, |_| {})
+        .unwrap()
+        .rounds;
+    assert!(
+        (stats[0].mse_new_states - 0.04 / ad as f64).abs() < 1e-3,
+        "the labels are the own action plus 0.2 on one of {ad} columns: {stats:?}"
+    );
+    let shift = model.policy.act_inference(&probe) - &before;
+    let col = shift.select(1, 2).mean(tch::Kind::Float).double_value(&[]);
+    assert!(
+        (col - 0.2).abs() < 0.06,
+        "the corrected column moved by {col}"
+    );
+    let others = shift
+        .index_fill(1, &tch::Tensor::from_slice(&[2i64]), 0.0)
+        .abs()
+        .max()
+        .double_value(&[]);
+    assert!(
+        others < 0.06,
+        "the uncorrected columns moved by up to {others}"
+    );
+
+    // Relabelled rows have no own action to add to.
+    let relabelled = ImitationConfig { relabels: 2, ..c };
+    let err = imitate(&mut env, &mut nudge, &model.policy, &relabelled, |_| {})
+        .err()
+        .expect("relabels with a correcting expert")
+        .to_string();
+    assert!(err.contains("relabels = 0"), "{err}");
+}
+
 /// Asserts a `wbc` run succeeded and returns the newest checkpoint of its run dir.
 fn succeeded_with_checkpoint(out: &std::process::Output, run_dir: &Path) -> learner::Checkpoint {
     assert!(

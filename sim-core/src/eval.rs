@@ -477,6 +477,13 @@ pub trait Relabel: Controller {
     fn trusted(&self, _i: usize) -> bool {
         true
     }
+
+    /// Whether an action of this expert is a correction to add to the imitating policy's own
+    /// action (the label is then their sum; the env clips what it executes), rather than an
+    /// action to copy.
+    fn corrects(&self) -> bool {
+        false
+    }
 }
 
 /// A goal-steering expert's label depends on the goal it solved for its own command.
@@ -544,6 +551,100 @@ impl Relabel for ArmRate {
         }
         env.observe_other_target(i, &target, obs);
         Some(target)
+    }
+}
+
+/// Gains of [`ArmCorrection`].
+#[derive(Clone, Debug)]
+pub struct ArmCorrectionConfig {
+    /// The DLS step's damping and orientation weight.
+    pub arm: IkConfig,
+    /// Target speed per unit of remaining joint-space step [1/s], as [`ArmRateConfig::gain`].
+    pub gain: f64,
+    /// Position error [m] at and beyond which the correction is zero; it grows linearly to
+    /// its full size at the command.
+    pub radius: f64,
+}
+
+impl Default for ArmCorrectionConfig {
+    fn default() -> Self {
+        // On top of the shipped policy (session 25, 1 000 flat commands): gain 4 within
+        // 0.15 m or 2 within 0.3 m help; twice either rocks the arm about the command.
+        Self {
+            arm: IkConfig::default(),
+            gain: 4.0,
+            radius: 0.15,
+        }
+    }
+}
+
+/// The resolved-rate arm law alone, as a correction to add to another controller's
+/// target-velocity actions: near the command the arm targets get `gain · Jᵀ(JJᵀ + λ²I)⁻¹ e`
+/// (the measured end-effector error in the base frame, the arm's Jacobian at the measured
+/// joints) as a share of each target's speed bound, faded out linearly to zero at
+/// [`ArmCorrectionConfig::radius`]; the legs get zero, as does every joint farther out. It is
+/// zero where the error is zero, so a policy plus it has its fixed point nearer the command
+/// than the policy alone: the teacher of a residual DAgger step ([`Relabel::corrects`]).
+/// Its actions mean nothing alone, so it is not a baseline.
+pub struct ArmCorrection {
+    config: ArmCorrectionConfig,
+}
+
+impl ArmCorrection {
+    /// Target-velocity envs only: in a position env an action is a target, not a speed to add
+    /// to.
+    pub fn new(env: &PoseTrackingEnv, config: ArmCorrectionConfig) -> Result<Self, String> {
+        if env.max_rates().is_none() {
+            return Err(
+                "the arm correction needs a target-velocity env (an action is a \
+                        speed to add to); this one takes position targets"
+                    .into(),
+            );
+        }
+        if !(config.gain > 0.0 && config.gain.is_finite())
+            || !(config.radius > 0.0 && config.radius.is_finite())
+        {
+            return Err(format!(
+                "the arm correction's gain and radius must be finite and > 0, got {} and {} m",
+                config.gain, config.radius
+            ));
+        }
+        Ok(Self { config })
+    }
+}
+
+impl Controller for ArmCorrection {
+    fn act(&mut self, env: &PoseTrackingEnv, actions: &mut [f32]) {
+        let robot = &env.shared.robot;
+        let arm_joints: Vec<usize> = robot.group("arm").collect();
+        let rates = env.max_rates().expect("checked by ArmCorrection::new");
+        let c = &self.config;
+        actions
+            .par_chunks_mut(env.action_dim())
+            .enumerate()
+            .for_each(|(i, a)| {
+                a.fill(0.0);
+                let s = env.sim(i).state();
+                let base =
+                    Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
+                let mut q = s.q.clone();
+                let target = base.inverse() * env.target(i);
+                let Some((dq, e)) = ik::dls_step(robot, &arm_joints, &target, &mut q, &c.arm)
+                else {
+                    return;
+                };
+                let w = (1.0 - e.fixed_rows::<3>(0).norm() / c.radius).max(0.0);
+                for (k, &j) in arm_joints.iter().enumerate() {
+                    a[j] = (w * c.gain * dq[k] / rates[j]) as f32;
+                }
+            });
+    }
+}
+
+/// A correction is added to the policy's own action, whose relabelled rows it cannot write.
+impl Relabel for ArmCorrection {
+    fn corrects(&self) -> bool {
+        true
     }
 }
 

@@ -1042,3 +1042,71 @@ fn evaluation_course_starts_at_the_reach_and_agrees_with_the_window() {
         "IK: {first:?} -> {last:?}"
     );
 }
+
+/// `ArmCorrection` is the resolved-rate law near the command only: nothing on the legs,
+/// nothing beyond its radius, and run alone from 6 cm off it brings the end effector in; it
+/// refuses a position env, where an action is not a speed.
+#[test]
+fn arm_correction_acts_only_near_the_command_and_closes_in() {
+    use nalgebra::{Translation3, UnitQuaternion, Vector3};
+    use sim_core::eval::{ArmCorrection, ArmCorrectionConfig, Controller, Relabel};
+    use sim_core::task::config::ActionMode;
+    let position = make_env(&[TerrainKind::Flat], quiet_task(), 1);
+    let err = ArmCorrection::new(&position, ArmCorrectionConfig::default())
+        .err()
+        .expect("a position env");
+    assert!(err.contains("target-velocity"), "{err}");
+
+    let c = TaskConfig {
+        action_mode: ActionMode::target_velocity(1.8),
+        ..quiet_task()
+    };
+    let mut env = make_env(&[TerrainKind::Flat], c, 2);
+    let ad = env.action_dim();
+    let arm = env.shared.robot.group("arm");
+    let config = ArmCorrectionConfig::default();
+    assert!(ArmCorrection::new(
+        &env,
+        ArmCorrectionConfig {
+            radius: 0.0,
+            ..config.clone()
+        }
+    )
+    .is_err());
+    let mut corr = ArmCorrection::new(&env, config.clone()).unwrap();
+    assert!(corr.corrects());
+    let offset = |env: &PoseTrackingEnv, i: usize, by: f64| {
+        let ee = env.sim(i).state().ee_pose;
+        Isometry3::from_parts(
+            Translation3::from(ee.translation.vector + Vector3::new(0.0, by, 0.0)),
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.1) * ee.rotation,
+        )
+    };
+    let near = offset(&env, 0, 0.06);
+    let far = offset(&env, 1, config.radius + 0.05);
+    env.set_target(0, near);
+    env.set_target(1, far);
+    let mut actions = vec![1f32; 2 * ad];
+    corr.act(&env, &mut actions);
+    let (a0, a1) = actions.split_at(ad);
+    assert!(a1.iter().all(|&v| v == 0.0), "beyond the radius: {a1:?}");
+    assert!(
+        (0..ad).filter(|j| !arm.contains(j)).all(|j| a0[j] == 0.0),
+        "legs corrected: {a0:?}"
+    );
+    assert!(
+        arm.clone().any(|j| a0[j].abs() > 0.01),
+        "no arm correction: {a0:?}"
+    );
+
+    let start = sim_core::task::keypoints::pose_error(&env.sim(0).state().ee_pose, &near);
+    for _ in 0..100 {
+        corr.act(&env, &mut actions);
+        env.step(&actions);
+    }
+    let end = sim_core::task::keypoints::pose_error(&env.sim(0).state().ee_pose, &near);
+    assert!(
+        end.0 < 0.5 * start.0 && end.1 < 0.5 * start.1,
+        "{start:?} -> {end:?}"
+    );
+}

@@ -50,6 +50,7 @@ enum Expert {
     WholeBody,
     Arm,
     ArmRate,
+    ArmCorrection,
 }
 
 #[derive(Subcommand)]
@@ -88,7 +89,9 @@ enum Cmd {
         /// its stance), `whole-body` (the same plus small trunk motions, feet fixed) or `arm`
         /// (the arm IK baseline, whose targets jump to each solution) or `arm-rate` (resolved-rate
         /// arm control: near the command a gain times the DLS step from the measured joints,
-        /// zero at the command; far from it, steering toward a solved goal; it can relabel).
+        /// zero at the command; far from it, steering toward a solved goal; it can relabel) or
+        /// `arm-correction` (a residual step from --init: the label is the policy's own action
+        /// plus the resolved-rate arm law near the command, see --correction-gain).
         #[arg(long, value_enum, default_value_t = Expert::SmoothArm)]
         expert: Expert,
         /// Environments stepped together (on this process's rayon pool).
@@ -108,6 +111,10 @@ enum Cmd {
         /// Exploration noise std on the executed actions (action units).
         #[arg(long, default_value_t = 0.3)]
         noise: f64,
+        /// Adam's learning rate for the fit (lower to adjust a trained policy: each of Adam's
+        /// first steps moves every weight by about this much).
+        #[arg(long, default_value_t = 1e-3)]
+        learning_rate: f64,
         /// Extra samples per visited state, each labelled for another command (three quarters
         /// near the end effector, a quarter from the workspace; the `arm-rate` expert only,
         /// others ignore it).
@@ -139,6 +146,12 @@ enum Cmd {
         /// The orientation bound of --trust-pos [deg].
         #[arg(long, default_value_t = 180.0, requires = "trust_pos")]
         trust_rot: f64,
+        /// `arm-correction`: the law's gain [1/s] (target speed per unit of joint-space step).
+        #[arg(long, default_value_t = 4.0)]
+        correction_gain: f64,
+        /// `arm-correction`: the position error [m] beyond which the correction is zero.
+        #[arg(long, default_value_t = 0.15)]
+        correction_radius: f64,
         /// Keep this many of the newest labelled rows nearer than --near-distance in the run
         /// directory (imitation_near.safetensors, ~300 B a row): the rows of the imitation
         /// term `ppo.imitation_coef` adds beside PPO's loss. 0: write none.
@@ -391,6 +404,14 @@ fn train(
     export(&config, &robot, &config.cluster.run_dir.join("export"))
 }
 
+/// The expert's settings beyond its kind.
+struct ExpertOptions {
+    /// `--trust-pos` [m] and `--trust-rot` [deg] (arm-rate).
+    trust: Option<(f64, f64)>,
+    /// arm-correction.
+    correction: sim_core::eval::ArmCorrectionConfig,
+}
+
 /// `wbc pretrain`: DAgger from the IK expert, then the run's first checkpoint (iteration 0,
 /// its env steps counted as samples) and `pretrain.json` with the per-round figures.
 fn pretrain(
@@ -399,8 +420,9 @@ fn pretrain(
     envs: usize,
     imitation: &learner::imitation::ImitationConfig,
     init: Option<&Path>,
-    trust: Option<(f64, f64)>,
+    options: &ExpertOptions,
 ) -> Result<()> {
+    let trust = options.trust;
     if let Some((p, r)) = trust {
         if !(p.is_finite() && p > 0.0 && r.is_finite() && r > 0.0) {
             bail!("--trust-pos and --trust-rot must be finite and > 0, got {p} m and {r} deg");
@@ -408,6 +430,12 @@ fn pretrain(
         if !matches!(expert, Expert::ArmRate) {
             bail!("--trust-pos needs --expert arm-rate (the only expert that reports its reach)");
         }
+    }
+    if matches!(expert, Expert::ArmCorrection) && init.is_none() {
+        bail!("--expert arm-correction corrects a trained policy, so it needs --init");
+    }
+    if matches!(expert, Expert::ArmCorrection) && imitation.relabels > 0 {
+        bail!("--expert arm-correction adds to the policy's own action, so --relabels must be 0");
     }
     if imitation.epochs == 0 && init.is_none() {
         bail!("--epochs 0 labels without fitting, so it needs --init (the policy to label for)");
@@ -456,7 +484,7 @@ fn pretrain(
         None => 0,
     };
     // In a target-velocity env the experts' position targets become goals to steer toward.
-    use sim_core::eval::{ArmIk, ArmRate, ArmRateConfig, TowardGoal, WholeBodyIk};
+    use sim_core::eval::{ArmCorrection, ArmIk, ArmRate, ArmRateConfig, TowardGoal, WholeBodyIk};
     let (mut expert, name): (Box<dyn sim_core::eval::Relabel>, &str) = match expert {
         Expert::SmoothArm => (
             Box::new(TowardGoal(WholeBodyIk::new(
@@ -482,6 +510,10 @@ fn pretrain(
                 },
             )),
             "resolved-rate arm",
+        ),
+        Expert::ArmCorrection => (
+            Box::new(ArmCorrection::new(&env, options.correction.clone()).map_err(|e| anyhow!(e))?),
+            "policy plus the arm correction",
         ),
     };
     eprintln!(
@@ -611,6 +643,7 @@ fn main() -> Result<()> {
             steps,
             epochs,
             noise,
+            learning_rate,
             relabels,
             max_samples,
             init,
@@ -619,6 +652,8 @@ fn main() -> Result<()> {
             near_distance,
             trust_pos,
             trust_rot,
+            correction_gain,
+            correction_radius,
             anchor_rows,
         } => {
             let config = load_config(&run)?;
@@ -627,6 +662,7 @@ fn main() -> Result<()> {
                 steps_per_round: steps,
                 epochs,
                 noise_std: noise,
+                learning_rate,
                 relabels,
                 max_samples,
                 expert_share,
@@ -636,8 +672,15 @@ fn main() -> Result<()> {
                 seed: config.train.seed,
                 ..Default::default()
             };
-            let trust = trust_pos.map(|p| (p, trust_rot));
-            pretrain(&config, expert, envs, &imitation, init.as_deref(), trust)
+            let options = ExpertOptions {
+                trust: trust_pos.map(|p| (p, trust_rot)),
+                correction: sim_core::eval::ArmCorrectionConfig {
+                    gain: correction_gain,
+                    radius: correction_radius,
+                    ..Default::default()
+                },
+            };
+            pretrain(&config, expert, envs, &imitation, init.as_deref(), &options)
         }
         Cmd::Widen {
             run,
