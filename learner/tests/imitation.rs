@@ -304,8 +304,7 @@ fn a_correcting_expert_moves_the_policy_by_its_correction_only() {
     // Relabelled rows have no own action to add to.
     let relabelled = ImitationConfig { relabels: 2, ..c };
     let err = imitate(&mut env, &mut nudge, &model.policy, &relabelled, |_| {})
-        .err()
-        .expect("relabels with a correcting expert")
+        .expect_err("relabels with a correcting expert")
         .to_string();
     assert!(err.contains("relabels = 0"), "{err}");
 }

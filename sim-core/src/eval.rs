@@ -601,9 +601,8 @@ impl ArmCorrection {
                     .into(),
             );
         }
-        if !(config.gain > 0.0 && config.gain.is_finite())
-            || !(config.radius > 0.0 && config.radius.is_finite())
-        {
+        let positive = |v: f64| v > 0.0 && v.is_finite();
+        if !(positive(config.gain) && positive(config.radius)) {
             return Err(format!(
                 "the arm correction's gain and radius must be finite and > 0, got {} and {} m",
                 config.gain, config.radius
