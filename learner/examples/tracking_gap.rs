@@ -8,8 +8,8 @@
 //! own gain near the target is what sets how fast it closes the last centimetres.
 //! `EXPERT_MIX=b` adds b times the arm resolved-rate expert's arm actions to the policy's
 //! (clipped to ±1): whether a model-based feedback term on top of the policy lowers where it
-//! settles. `LOCAL_MIX=b` (radius `LOCAL_RADIUS` m, default 0.3) adds only the local law,
-//! b · 4 · Jᵀ(JJᵀ+λ²I)⁻¹e on the measured arm, fading out linearly to zero at that position error.
+//! settles. `LOCAL_MIX=b` (radius `LOCAL_RADIUS` m, default 0.3) adds only its local law,
+//! `sim_core::eval::ArmCorrection` at gain 4b: zero beyond that position error.
 //! `cargo run --release -p learner --example tracking_gap -- CKPT CONFIG [COMMANDS [LO-HI kg]]`
 use learner::checkpoint::Checkpoint;
 use learner::cluster::RunConfig;
@@ -17,7 +17,9 @@ use learner::eval::protocol::{eval_sim_config, MassSpec, Setup};
 use learner::eval::PolicyController;
 use learner::model::ActorCritic;
 use nalgebra::{Isometry3, Translation3};
-use sim_core::eval::{self, ArmRate, ArmRateConfig, Controller};
+use sim_core::eval::{
+    self, ArmCorrection, ArmCorrectionConfig, ArmRate, ArmRateConfig, Controller,
+};
 use sim_core::task::ik::ee_in_base;
 use sim_core::task::keypoints::pose_error;
 use sim_core::task::PoseTrackingEnv;
@@ -52,10 +54,9 @@ struct Diag {
     window_from: usize,
     /// Factor on the policy's arm actions (`ARM_GAIN`, 1 = as trained).
     arm_gain: f32,
-    /// The expert whose arm actions are added (`EXPERT_MIX`), its factor and a buffer.
-    mix: Option<(ArmRate, f32, Vec<f32>)>,
-    /// `LOCAL_MIX` and `LOCAL_RADIUS`.
-    local: Option<(f64, f64)>,
+    /// Controllers whose arm actions are added (`EXPERT_MIX`, `LOCAL_MIX`), with their factors.
+    added: Vec<(Box<dyn Controller>, f32)>,
+    buf: Vec<f32>,
     /// By the target's height above the base origin: < 0.2, 0.2–0.6, ≥ 0.6 m.
     bins: Vec<Sums>,
 }
@@ -103,29 +104,11 @@ impl Controller for Diag {
                 }
             }
         }
-        if let Some((b, radius)) = self.local {
-            let arm: Vec<usize> = self.arm.clone().collect();
-            let c = sim_core::task::ik::IkConfig::default();
-            let rates = env.max_rates().expect("a target-velocity env");
-            for (i, a) in actions.chunks_mut(ad).enumerate() {
-                let s = env.sim(i).state();
-                let base = Isometry3::from_parts(Translation3::from(s.base_pos), s.base_rot);
-                let mut q = s.q.clone();
-                let target = base.inverse() * env.target(i);
-                if let Some((dq, e)) =
-                    sim_core::task::ik::dls_step(robot, &arm, &target, &mut q, &c)
-                {
-                    let w = (1.0 - e.fixed_rows::<3>(0).norm() / radius).clamp(0.0, 1.0);
-                    for (k, &j) in arm.iter().enumerate() {
-                        a[j] = (a[j] + (w * b * 4.0 * dq[k] / rates[j]) as f32).clamp(-1.0, 1.0);
-                    }
-                }
-            }
-        }
-        if let Some((expert, b, buf)) = &mut self.mix {
-            buf.resize(actions.len(), 0.0);
-            expert.act(env, buf);
-            for (a, e) in actions.chunks_mut(ad).zip(buf.chunks(ad)) {
+        // Controllers whose arm actions are added to the policy's, each times its factor.
+        for (extra, b) in &mut self.added {
+            self.buf.resize(actions.len(), 0.0);
+            extra.act(env, &mut self.buf);
+            for (a, e) in actions.chunks_mut(ad).zip(self.buf.chunks(ad)) {
                 for j in self.arm.clone() {
                     a[j] = (a[j] + *b * e[j]).clamp(-1.0, 1.0);
                 }
@@ -161,23 +144,23 @@ fn main() -> anyhow::Result<()> {
         arm: env.shared.robot.group("arm"),
         window_from,
         arm_gain: std::env::var("ARM_GAIN").map_or(Ok(1.0), |v| v.parse())?,
-        mix: match std::env::var("EXPERT_MIX") {
-            Ok(v) => Some((
-                ArmRate::new(envs, ArmRateConfig::default()),
-                v.parse()?,
-                Vec::new(),
-            )),
-            Err(_) => None,
-        },
-        local: match std::env::var("LOCAL_MIX") {
-            Ok(v) => Some((
-                v.parse()?,
-                std::env::var("LOCAL_RADIUS").map_or(Ok(0.3), |r| r.parse())?,
-            )),
-            Err(_) => None,
-        },
+        added: Vec::new(),
+        buf: Vec::new(),
         bins: vec![Sums::default(); 3],
     };
+    if let Ok(b) = std::env::var("EXPERT_MIX") {
+        let expert = ArmRate::new(envs, ArmRateConfig::default());
+        diag.added.push((Box::new(expert), b.parse()?));
+    }
+    if let Ok(b) = std::env::var("LOCAL_MIX") {
+        let config = ArmCorrectionConfig {
+            gain: 4.0 * b.parse::<f64>()?,
+            radius: std::env::var("LOCAL_RADIUS").map_or(Ok(0.3), |r| r.parse())?,
+            ..Default::default()
+        };
+        let local = ArmCorrection::new(&env, config).map_err(anyhow::Error::msg)?;
+        diag.added.push((Box::new(local), 1.0));
+    }
     let rec = eval::run(&mut env, &mut diag, &commands, |_, _| {});
     println!("policy: {:?}", eval::summarize(&rec));
     let names = ["target z < 0.2 m", "0.2-0.6 m", ">= 0.6 m"];
