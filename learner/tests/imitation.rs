@@ -26,6 +26,25 @@ fn smoke() -> RunConfig {
     c
 }
 
+/// A small DAgger set-up: 2 rounds of 20 steps, 5 epochs, every env driven by the expert.
+fn small(seed: u64) -> ImitationConfig {
+    ImitationConfig {
+        rounds: 2,
+        steps_per_round: 20,
+        epochs: 5,
+        mini_batch: 64,
+        learning_rate: 3e-3,
+        max_samples: 10_000,
+        noise_std: 0.1,
+        relabels: 0,
+        expert_share: 1.0,
+        near_weight: 1.0,
+        near_distance: 0.15,
+        anchor_rows: 0,
+        seed,
+    }
+}
+
 /// a_j = 0.5 · tanh(Σ_i w_ji · obs_i) with fixed pseudo-random weights; not trusted on the
 /// envs below `distrust`.
 struct LinearExpert {
@@ -67,16 +86,7 @@ fn dagger_fits_the_policy_to_the_expert_on_its_own_states() {
         rounds: 3,
         steps_per_round: 40,
         epochs: 30,
-        mini_batch: 64,
-        learning_rate: 3e-3,
-        max_samples: 10_000,
-        noise_std: 0.1,
-        relabels: 0,
-        expert_share: 1.0,
-        near_weight: 1.0,
-        near_distance: 0.15,
-        anchor_rows: 0,
-        seed: 3,
+        ..small(3)
     };
     let mut seen = 0;
     let stats = imitate(&mut env, &mut expert, &model.policy, &c, |_| seen += 1)
@@ -170,19 +180,8 @@ fn an_untrusted_expert_leaves_the_policy_to_itself() {
         .map(|k| ((k * 7919 % 101) as f32 / 101.0 - 0.5) * 0.6)
         .collect();
     let c = ImitationConfig {
-        rounds: 2,
-        steps_per_round: 20,
-        epochs: 5,
-        mini_batch: 64,
-        learning_rate: 3e-3,
-        max_samples: 10_000,
-        noise_std: 0.1,
-        relabels: 0,
         expert_share: 0.0,
-        near_weight: 1.0,
-        near_distance: 0.15,
-        anchor_rows: 0,
-        seed: 5,
+        ..small(5)
     };
     let mut nobody = LinearExpert {
         w: w.clone(),
@@ -250,16 +249,8 @@ fn a_correcting_expert_moves_the_policy_by_its_correction_only() {
         rounds: 1,
         steps_per_round: 30,
         epochs: 40,
-        mini_batch: 64,
-        learning_rate: 3e-3,
-        max_samples: 10_000,
-        noise_std: 0.1,
-        relabels: 0,
         expert_share: 0.5,
-        near_weight: 1.0,
-        near_distance: 0.15,
-        anchor_rows: 0,
-        seed: 7,
+        ..small(7)
     };
     // No correction: every label is the policy's own action, so nothing moves.
     let mut zero = Nudge { column: 2, by: 0.0 };
