@@ -162,20 +162,35 @@ fn dagger_fits_the_policy_to_the_expert_on_its_own_states() {
     assert!(err.to_string().contains("mini_batch"), "{err}");
 }
 
+/// `n` envs of the smoke config and a fresh model, both seeded; the envs' first observations
+/// and the model's mean actions for them, to measure how far imitation moves the policy.
+fn probed(
+    n: usize,
+    seed: u64,
+) -> (
+    PoseTrackingEnv,
+    learner::ActorCritic,
+    tch::Tensor,
+    tch::Tensor,
+) {
+    tch::set_num_threads(1);
+    let config = smoke();
+    let assets = config.sim.assets().unwrap();
+    let env = config.sim.make_env(&assets, n, seed).unwrap();
+    let model = common::model_for(&config.train.model, &env, seed);
+    let probe = tch::Tensor::from_slice(env.observations()).view([n as i64, env.obs_dim() as i64]);
+    let before = model.policy.act_inference(&probe);
+    (env, model, probe, before)
+}
+
 /// Where the expert is not trusted ([`Relabel::trusted`]) the policy's own action is the
 /// label: a policy driving alone with no trusted env is fitted to itself and stays where it
 /// is, while trusting half the envs moves it.
 #[test]
 fn an_untrusted_expert_leaves_the_policy_to_itself() {
-    tch::set_num_threads(1);
-    let config = smoke();
-    let assets = config.sim.assets().unwrap();
     let n = 8;
-    let mut env = config.sim.make_env(&assets, n, 5).unwrap();
+    let (mut env, model, probe, before) = probed(n, 5);
     let (od, ad) = (env.obs_dim(), env.action_dim());
-    let model = common::model_for(&config.train.model, &env, 5);
-    let probe = tch::Tensor::from_slice(env.observations()).view([n as i64, od as i64]);
-    let before = model.policy.act_inference(&probe);
     let w: Vec<f32> = (0..od * ad)
         .map(|k| ((k * 7919 % 101) as f32 / 101.0 - 0.5) * 0.6)
         .collect();
@@ -236,15 +251,9 @@ impl Controller for Nudge {
 
 #[test]
 fn a_correcting_expert_moves_the_policy_by_its_correction_only() {
-    tch::set_num_threads(1);
-    let config = smoke();
-    let assets = config.sim.assets().unwrap();
     let n = 8;
-    let mut env = config.sim.make_env(&assets, n, 7).unwrap();
-    let (od, ad) = (env.obs_dim(), env.action_dim());
-    let model = common::model_for(&config.train.model, &env, 7);
-    let probe = tch::Tensor::from_slice(env.observations()).view([n as i64, od as i64]);
-    let before = model.policy.act_inference(&probe);
+    let (mut env, model, probe, before) = probed(n, 7);
+    let ad = env.action_dim();
     let c = ImitationConfig {
         rounds: 1,
         steps_per_round: 30,
