@@ -10,17 +10,18 @@ use tch::{Device, Kind};
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
     anyhow::ensure!(args.len() >= 4, "usage: average OUT CKPT CKPT...");
-    let ckpts = args[2..]
+    let mut ckpts = args[2..]
         .iter()
         .map(|p| Checkpoint::load(std::path::Path::new(p), Device::Cpu))
         .collect::<Result<Vec<_>, _>>()?;
-    let mut out = Checkpoint::load(std::path::Path::new(args.last().unwrap()), Device::Cpu)?;
-    let k = ckpts.len() as f64;
+    // The last one is the base the others are added to.
+    let mut out = ckpts.pop().expect("at least two checkpoints");
+    let k = (ckpts.len() + 1) as f64;
     for (name, t) in &mut out.model {
         if !matches!(t.kind(), Kind::Float | Kind::Double) {
             continue;
         }
-        let mut sum = t.zeros_like();
+        let mut sum = t.copy();
         for c in &ckpts {
             let (n, u) = c
                 .model
@@ -33,10 +34,6 @@ fn main() -> anyhow::Result<()> {
         *t = sum / k;
     }
     write_atomic(std::path::Path::new(&args[1]), &out.to_bytes()?)?;
-    println!(
-        "wrote {} (the mean of {} checkpoints)",
-        args[1],
-        ckpts.len()
-    );
+    println!("wrote {} (the mean of {} checkpoints)", args[1], k);
     Ok(())
 }
