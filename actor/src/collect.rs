@@ -116,7 +116,7 @@ fn record_stats(env: &mut PoseTrackingEnv, stats: &mut EpisodeStats) {
         stats.add("curriculum/level", e.level as f64);
     }
     for r in env.drain_command_records() {
-        match r.errors {
+        match r.errors() {
             Some((p, o)) => {
                 stats.add("command/pos_error_m", p);
                 stats.add("command/ori_error_deg", o);

@@ -10,6 +10,9 @@
 //! (clipped to ±1): whether a model-based feedback term on top of the policy lowers where it
 //! settles. `LOCAL_MIX=b` (radius `LOCAL_RADIUS` m, default 0.3) adds only its local law,
 //! `sim_core::eval::ArmCorrection` at gain 4b: zero beyond that position error.
+//! Last, the reward the training config pays for what was run, per episode (each weighted term
+//! and the total, over the episodes that ended): whether a change that tracks better is also
+//! one the reward prefers.
 //! `cargo run --release -p learner --example tracking_gap -- CKPT CONFIG [COMMANDS [LO-HI kg]]`
 use learner::checkpoint::Checkpoint;
 use learner::cluster::RunConfig;
@@ -22,6 +25,7 @@ use sim_core::eval::{
 };
 use sim_core::task::ik::ee_in_base;
 use sim_core::task::keypoints::pose_error;
+use sim_core::task::rewards::TERM_NAMES;
 use sim_core::task::PoseTrackingEnv;
 use tch::Device;
 
@@ -170,6 +174,30 @@ fn main() -> anyhow::Result<()> {
         all.merge(s);
     }
     report("all", &all);
+    let episodes = env.drain_finished();
+    let n = episodes.len().max(1) as f64;
+    let mut terms = [0.0; TERM_NAMES.len()];
+    for e in &episodes {
+        for (t, v) in terms.iter_mut().zip(e.reward_terms) {
+            *t += v / n;
+        }
+    }
+    let totals: Vec<f64> = episodes
+        .iter()
+        .map(|e| e.reward_terms.iter().sum())
+        .collect();
+    let mean = totals.iter().sum::<f64>() / n;
+    let sd = (totals.iter().map(|t| (t - mean).powi(2)).sum::<f64>() / n).sqrt();
+    let named: Vec<String> = TERM_NAMES
+        .iter()
+        .zip(terms)
+        .map(|(k, v)| format!("{k} {v:.3}"))
+        .collect();
+    println!(
+        "reward per episode over {} episodes: {mean:.3}, sd {sd:.3} ({})",
+        episodes.len(),
+        named.join(", ")
+    );
     Ok(())
 }
 

@@ -436,7 +436,7 @@ pub fn imitate(
             env.step(&executed);
             env_steps += n as u64;
             for r in env.drain_command_records() {
-                if let Some((p, o)) = r.errors {
+                if let Some((p, o)) = r.errors() {
                     pos += p;
                     ori += o;
                     commands += 1;

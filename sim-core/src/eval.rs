@@ -877,7 +877,7 @@ fn quantile(sorted: &[f64], q: f64) -> f64 {
 }
 
 pub fn summarize(records: &[CommandRecord]) -> Summary {
-    let ok: Vec<(f64, f64)> = records.iter().filter_map(|r| r.errors).collect();
+    let ok: Vec<(f64, f64)> = records.iter().filter_map(CommandRecord::errors).collect();
     let mut pos: Vec<f64> = ok.iter().map(|e| e.0 * 100.0).collect();
     let mut ori: Vec<f64> = ok.iter().map(|e| e.1).collect();
     pos.sort_by(f64::total_cmp);
@@ -916,8 +916,12 @@ mod tests {
     fn record(errors: Option<(f64, f64)>) -> CommandRecord {
         CommandRecord {
             id: None,
-            errors,
-            trunk_speed: errors.map(|_| (0.0, 0.0)),
+            window: errors.map(|(pos, ori_deg)| crate::task::WindowMeans {
+                pos,
+                ori_deg,
+                trunk_lin: 0.0,
+                trunk_ang: 0.0,
+            }),
             level: 0,
             col: 0,
             added_mass: 0.0,

@@ -275,12 +275,13 @@ fn near_keypoint_error_magnifies_small_errors_after_the_raw_ones() {
 fn episodes_time_out_as_truncations_after_twelve_seconds() {
     let mut env = make_env(&[TerrainKind::Flat], quiet_task(), 2);
     let zeros = vec![0.0f32; 2 * 18];
-    let mut ends = Vec::new();
-    for step in 1..=600 {
+    // Two episodes per env, drained once at the end: an episode that ends between drains is
+    // kept, not overwritten by the next (an evaluation drains only when it is done).
+    for step in 1..=1200 {
         let out = env.step(&zeros);
         assert!(out.rewards.iter().all(|r| r.is_finite()));
         assert!(out.obs.iter().all(|v| v.is_finite()));
-        if step < 600 {
+        if step % 600 != 0 {
             assert_eq!(
                 out.truncated,
                 &[0, 0],
@@ -290,9 +291,10 @@ fn episodes_time_out_as_truncations_after_twelve_seconds() {
             assert_eq!(out.truncated, &[1, 1]);
             assert_eq!(out.terminated, &[0, 0]);
         }
-        ends.extend(env.drain_finished());
     }
-    assert_eq!(ends.len(), 2);
+    let ends = env.drain_finished();
+    assert_eq!(ends.len(), 4);
+    assert!(env.drain_finished().is_empty(), "a drain empties the list");
     for e in &ends {
         assert_eq!(e.end, EpisodeEnd::TimeOut);
         assert_eq!(e.steps, 600);
@@ -417,7 +419,7 @@ fn evaluation_scores_every_command_and_ik_beats_standing_still() {
         r_ik.len(),
         8,
         "{:?}",
-        r_ik.iter().map(|r| (r.id, r.errors)).collect::<Vec<_>>()
+        r_ik.iter().map(|r| (r.id, r.errors())).collect::<Vec<_>>()
     );
     assert_eq!(
         r_ik.iter().map(|r| r.id.unwrap()).collect::<Vec<_>>(),
@@ -970,7 +972,7 @@ fn command_records_carry_the_geometry_they_were_drawn_with() {
     assert_eq!(records.len(), 4);
     let radius = [0.9, 0.5, 1.0, 0.3];
     for (r, want) in records.iter().zip(radius) {
-        let (pos, ori) = r.errors.expect("standing still, no command fails");
+        let (pos, ori) = r.errors().expect("standing still, no command fails");
         let g = r.start;
         assert!((g.radius - want).abs() < 0.03, "radius {g:?}, want {want}");
         assert!(
@@ -1023,7 +1025,7 @@ fn evaluation_course_starts_at_the_reach_and_agrees_with_the_window() {
     let record_mean = zero
         .records
         .iter()
-        .map(|r| r.errors.unwrap().0)
+        .map(|r| r.errors().unwrap().0)
         .sum::<f64>()
         / 4.0;
     assert!(

@@ -25,7 +25,8 @@ U(0, 2) kg (the training range), a single number fixes it. A command fails when 
 statistics.
 
 Outputs in --out: results.json (every summary: controller x mass x terrain [x level]),
-results.md (a Table-I-like table with the paper's 0-2 kg figure), commands.csv (every command),
+results.md (a Table-I-like table with the paper's 0-2 kg figure, and on flat ground the error by
+the target's height above the ground and radius from the trunk), commands.csv (every command),
 course.csv (the mean error at every step of a command),
 error_distribution.png, error_vs_mass.png, error_vs_time.png, training_curves.png (with --run-dir, or --checkpoint
 RUN_DIR) and episodes.html (with --record N: open it in any browser).

@@ -7,6 +7,8 @@
 //! - [`controller`]: the trained policy as a `sim_core::eval::Controller` (one batched forward
 //!   per control step).
 //! - [`report`]: `results.json`, `results.md` (the Table-I-like table) and `commands.csv`.
+//! - [`geometry`]: the commands binned by where each target lay (height above the ground,
+//!   radius from the trunk), for `results.md` and `results.json`.
 //! - [`plots`]: the PNG figures (plotters, bitmap backend, text through a TTF file read at run
 //!   time).
 //! - [`curves`]: training scalars from `metrics.csv` or TensorBoard event files.
@@ -19,6 +21,7 @@ pub mod cli;
 pub mod compare;
 pub mod controller;
 pub mod curves;
+pub mod geometry;
 pub mod plots;
 pub mod progress;
 pub mod protocol;

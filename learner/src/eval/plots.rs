@@ -111,7 +111,7 @@ fn errors(runs: &[&EvalRun]) -> (Vec<f64>, Vec<f64>) {
     let mut p = Vec::new();
     let mut o = Vec::new();
     for r in runs {
-        for e in r.records.iter().filter_map(|r| r.errors) {
+        for e in r.records.iter().filter_map(|r| r.errors()) {
             p.push(e.0 * 100.0);
             o.push(e.1);
         }
@@ -465,7 +465,7 @@ pub fn error_distribution(runs: &[EvalRun], path: &Path) -> Result<(), String> {
                             for r in runs.iter().filter(|r| r.controller == c && r.mass == m0) {
                                 for rec in &r.records {
                                     if r.setup.kind_of(rec.col).name() == k {
-                                        if let Some(e) = rec.errors {
+                                        if let Some(e) = rec.errors() {
                                             v.push(if j == 0 { e.0 * 100.0 } else { e.1 });
                                         }
                                     }

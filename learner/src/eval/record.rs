@@ -249,8 +249,8 @@ fn attach_records(tracks: &mut [EpisodeJson], records: &[CommandRecord], n: usiz
         }
         tr.commands.push(CommandJson {
             id: Some(id),
-            pos_cm: r.errors.map(|e| r4(e.0 * 100.0)),
-            ori_deg: r.errors.map(|e| r4(e.1)),
+            pos_cm: r.errors().map(|e| r4(e.0 * 100.0)),
+            ori_deg: r.errors().map(|e| r4(e.1)),
         });
     }
     for tr in tracks.iter_mut() {

@@ -8,6 +8,7 @@ use std::fmt::Write as _;
 use serde::Serialize;
 use sim_core::eval::{summarize, CoursePoint, Summary, SUCCESS_ORI_DEG, SUCCESS_POS_CM};
 
+use super::geometry::{self, GeometryRow};
 use super::protocol::{groups, ControllerKind, EvalRun, MassSpec, Setup};
 
 /// The paper's Table I figure we compare against: the policy at the training payload range.
@@ -76,6 +77,8 @@ pub struct Results {
     pub results: Vec<Row>,
     /// Each run's error over command time at [`COURSE_TIMES`] (every step: `course.csv`).
     pub courses: Vec<CourseRow>,
+    /// Each flat run's commands binned by where the target lay ([`geometry`]).
+    pub geometry: Vec<GeometryRow>,
 }
 
 /// Times into a command [s] that `results.md` and `results.json` give the error at: the
@@ -158,6 +161,7 @@ pub fn results(protocol: ProtocolInfo, policy: PolicyInfo, runs: &[EvalRun]) -> 
         },
         results: rows(runs),
         courses: course_rows(runs),
+        geometry: geometry::geometry_rows(runs),
     }
 }
 
@@ -185,16 +189,15 @@ pub fn commands_csv(runs: &[EvalRun]) -> String {
                 Setup::Flat => ("flat".to_string(), String::new()),
                 s @ Setup::Grid { .. } => (s.kind_of(rec.col).name().into(), rec.level.to_string()),
             };
-            let (p, o) = match rec.errors {
-                Some((p, o)) => (format!("{:.4}", p * 100.0), format!("{o:.4}")),
-                None => (String::new(), String::new()),
-            };
-            let (v, w) = match rec.trunk_speed {
-                Some((v, w)) => (
-                    format!("{:.4}", v * 100.0),
-                    format!("{:.4}", w.to_degrees()),
-                ),
-                None => (String::new(), String::new()),
+            let [p, o, v, w] = match rec.window {
+                Some(m) => [
+                    m.pos * 100.0,
+                    m.ori_deg,
+                    m.trunk_lin * 100.0,
+                    m.trunk_ang.to_degrees(),
+                ]
+                .map(|x| format!("{x:.4}")),
+                None => Default::default(),
             };
             let g = &rec.start;
             let _ = writeln!(
@@ -280,7 +283,7 @@ fn mass_label(m: &str) -> String {
 }
 
 /// `0–2 kg (uniform)`, `2.5 kg`.
-fn mass_label_kg(m: &str) -> String {
+pub(crate) fn mass_label_kg(m: &str) -> String {
     match MassSpec::parse(m) {
         Ok(MassSpec::Uniform(lo, hi)) => format!("{lo}–{hi} kg (uniform)"),
         _ => format!("{m} kg"),
@@ -526,6 +529,7 @@ pub fn markdown(res: &Results) -> String {
         );
     }
     course_table(&mut s, res);
+    geometry::markdown(&mut s, &res.geometry, num);
     let _ = writeln!(
         s,
         "Figures: `error_distribution.png`, `error_vs_mass.png`, `error_vs_time.png` (and \

@@ -54,16 +54,34 @@ pub struct EpisodeStats {
 pub struct CommandRecord {
     /// Index in the queued command set (`None` for commands the env sampled itself).
     pub id: Option<usize>,
-    /// Mean position [m] and orientation [deg] error over the window; `None` if it failed.
-    pub errors: Option<(f64, f64)>,
-    /// Mean trunk speed over the window, linear [m/s] and angular [rad/s]; `None` if it failed.
-    /// How still the base held while the end effector was to hold its pose.
-    pub trunk_speed: Option<(f64, f64)>,
+    /// What the tracking window measured; `None` if the command failed.
+    pub window: Option<WindowMeans>,
     pub level: usize,
     pub col: usize,
     pub added_mass: f64,
     /// Where the command asked the end effector to go, from where it was when it was drawn.
     pub start: CommandStart,
+}
+
+impl CommandRecord {
+    /// Mean position [m] and orientation [deg] error over the window; `None` if it failed.
+    pub fn errors(&self) -> Option<(f64, f64)> {
+        self.window.map(|w| (w.pos, w.ori_deg))
+    }
+}
+
+/// Means over a command's tracking window (the last `tracking_window` seconds of it).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WindowMeans {
+    /// End-effector position error [m].
+    pub pos: f64,
+    /// End-effector orientation error [deg].
+    pub ori_deg: f64,
+    /// Trunk speed, linear [m/s]: how still the base held while the end effector was to hold
+    /// its pose.
+    pub trunk_lin: f64,
+    /// Trunk speed, angular [rad/s].
+    pub trunk_ang: f64,
 }
 
 /// A command's geometry when it is drawn: how far the end effector must move and turn, and
@@ -100,19 +118,15 @@ impl WindowSums {
         self.steps += 1;
     }
 
-    fn mean(&self, a: f64, b: f64) -> Option<(f64, f64)> {
+    /// `None` before the window's first step.
+    fn means(&self) -> Option<WindowMeans> {
         let n = self.steps as f64;
-        (self.steps > 0).then(|| (a / n, b / n))
-    }
-
-    /// Mean position [m] and orientation [deg] error.
-    fn errors(&self) -> Option<(f64, f64)> {
-        self.mean(self.pos, self.ori_deg)
-    }
-
-    /// Mean trunk speed, linear [m/s] and angular [rad/s].
-    fn trunk_speed(&self) -> Option<(f64, f64)> {
-        self.mean(self.lin_speed, self.ang_speed)
+        (self.steps > 0).then(|| WindowMeans {
+            pos: self.pos / n,
+            ori_deg: self.ori_deg / n,
+            trunk_lin: self.lin_speed / n,
+            trunk_ang: self.ang_speed / n,
+        })
     }
 }
 
@@ -143,7 +157,9 @@ struct TaskState {
     start: CommandStart,
     command_errors: Vec<(f64, f64)>,
     reward_terms: [f64; NUM_TERMS],
-    finished: Option<EpisodeStats>,
+    /// Episodes ended since the last drain: more than one when the caller drains less often
+    /// than every step (an evaluation drains once at its end).
+    finished: Vec<EpisodeStats>,
 }
 
 /// Fixed numbers derived once from the configs.
@@ -291,7 +307,7 @@ impl PoseTrackingEnv {
                 start: CommandStart::default(),
                 command_errors: Vec::with_capacity(4),
                 reward_terms: [0.0; NUM_TERMS],
-                finished: None,
+                finished: Vec::with_capacity(1),
             });
         }
         let sims = tasks
@@ -562,7 +578,7 @@ impl PoseTrackingEnv {
     pub fn drain_finished(&mut self) -> Vec<EpisodeStats> {
         self.tasks
             .iter_mut()
-            .filter_map(|t| t.finished.take())
+            .flat_map(|t| t.finished.drain(..))
             .collect()
     }
 }
@@ -804,14 +820,13 @@ fn step_env(
 
     // Command boundaries: record the window's mean errors, draw the next command.
     if in_command == d.command_steps {
-        let errors = task.window.errors();
-        if let Some(e) = errors {
-            task.command_errors.push(e);
+        let window = task.window.means();
+        if let Some(w) = window {
+            task.command_errors.push((w.pos, w.ori_deg));
         }
         task.records.push(CommandRecord {
             id: task.current_id,
-            errors,
-            trunk_speed: task.window.trunk_speed(),
+            window,
             level: task.level,
             col: task.col,
             added_mass: task.added_mass,
@@ -851,8 +866,7 @@ fn finish_episode(
         // The running command never reached the end of its window: it failed.
         task.records.push(CommandRecord {
             id: task.current_id,
-            errors: None,
-            trunk_speed: None,
+            window: None,
             level: task.level,
             col: task.col,
             added_mass: task.added_mass,
@@ -867,7 +881,7 @@ fn finish_episode(
             .fold((0.0, 0.0), |a, e| (a.0 + e.0, a.1 + e.1));
         (p / n as f64, o / n as f64)
     });
-    task.finished = Some(EpisodeStats {
+    task.finished.push(EpisodeStats {
         end,
         steps: task.step,
         level: task.level,

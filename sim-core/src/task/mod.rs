@@ -13,6 +13,8 @@ pub mod rewards;
 pub mod workspace;
 
 pub use config::TaskConfig;
-pub use env::{CommandRecord, CommandStart, EpisodeEnd, EpisodeStats, PoseTrackingEnv, StepOutput};
+pub use env::{
+    CommandRecord, CommandStart, EpisodeEnd, EpisodeStats, PoseTrackingEnv, StepOutput, WindowMeans,
+};
 pub use observation::{ObsGroup, ObsLayout};
 pub use workspace::Workspace;
