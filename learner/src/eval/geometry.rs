@@ -7,10 +7,11 @@
 use std::fmt::Write as _;
 
 use serde::Serialize;
-use sim_core::eval::{summarize, Summary};
+use sim_core::eval::{summarize, Summary, SUCCESS_ORI_DEG, SUCCESS_POS_CM};
 use sim_core::task::{CommandRecord, CommandStart};
 
 use super::protocol::{ControllerKind, EvalRun, Setup};
+use super::report::{mass_label_kg, num, percent};
 
 /// What a command is binned by.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -113,7 +114,7 @@ fn bin_label((lo, hi): (f64, Option<f64>)) -> String {
 
 /// The `results.md` section: per payload and measure, one row per bin with the policy's
 /// figures (or the first controller's, for baselines only) and every other controller's mean.
-pub fn markdown(s: &mut String, rows: &[GeometryRow], num: impl Fn(f64) -> String) {
+pub fn markdown(s: &mut String, rows: &[GeometryRow]) {
     if rows.is_empty() {
         return;
     }
@@ -137,19 +138,14 @@ pub fn markdown(s: &mut String, rows: &[GeometryRow], num: impl Fn(f64) -> Strin
         }
         let (lead, others) = ctrls.split_first().expect("rows of this mass exist");
         for m in Measure::ALL {
-            let _ = writeln!(
-                s,
-                "### payload {}, {}\n",
-                super::report::mass_label_kg(mass),
-                m.title()
-            );
+            let _ = writeln!(s, "### payload {}, {}\n", mass_label_kg(mass), m.title());
             let mut head = vec![
                 "bin".to_string(),
                 "commands".into(),
                 format!("{} pos mean / median [cm]", lead.title()),
                 "ori mean [°]".into(),
                 "failed".into(),
-                "within 5 cm & 10°".into(),
+                format!("within {SUCCESS_POS_CM} cm & {SUCCESS_ORI_DEG}°"),
                 "share of pos error".into(),
             ];
             head.extend(others.iter().map(|c| format!("{} pos / ori", c.title())));
@@ -164,8 +160,8 @@ pub fn markdown(s: &mut String, rows: &[GeometryRow], num: impl Fn(f64) -> Strin
                     format!("{} / {}", num(q.pos_mean_cm), num(q.pos_median_cm)),
                     num(q.ori_mean_deg),
                     q.failed.to_string(),
-                    super::report::percent(q.success),
-                    super::report::percent(r.pos_error_share),
+                    percent(q.success),
+                    percent(r.pos_error_share),
                 ];
                 for c in others {
                     cells.push(
@@ -265,7 +261,7 @@ mod tests {
         assert!((share - 1.0).abs() < 1e-12);
 
         let mut md = String::new();
-        markdown(&mut md, &rows, |v| format!("{v:.2}"));
+        markdown(&mut md, &rows);
         assert!(
             md.contains("| < 20 | 2 | 6.00 / 6.00 | 1.00 | 0 | 50.0 % | 75.0 % |"),
             "{md}"

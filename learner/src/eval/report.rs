@@ -267,7 +267,7 @@ fn course_table(s: &mut String, res: &Results) {
     );
 }
 
-fn num(v: f64) -> String {
+pub(crate) fn num(v: f64) -> String {
     if v.is_finite() {
         format!("{v:.2}")
     } else {
@@ -529,7 +529,7 @@ pub fn markdown(res: &Results) -> String {
         );
     }
     course_table(&mut s, res);
-    geometry::markdown(&mut s, &res.geometry, num);
+    geometry::markdown(&mut s, &res.geometry);
     let _ = writeln!(
         s,
         "Figures: `error_distribution.png`, `error_vs_mass.png`, `error_vs_time.png` (and \
