@@ -41,6 +41,16 @@ fn parent_gone(parent: Option<u32>) -> bool {
 enum SessionEnd {
     /// The learner asked us to stop, or `max_chunks` was reached.
     Done,
+    /// The learner refused the registration for what this actor sent (its env count, protocol
+    /// version or token): retrying the same request cannot succeed.
+    Refused(tonic::Status),
+}
+
+/// Registration refusals that name the request itself, not the learner's state: a learner
+/// that is starting, busy or gone answers with other codes, and those are retried.
+fn refused_for_good(code: tonic::Code) -> bool {
+    use tonic::Code::*;
+    matches!(code, InvalidArgument | Unauthenticated | PermissionDenied)
 }
 
 /// Parses the run config the learner sent; its optional `[resume]` table carries the curriculum
@@ -77,6 +87,14 @@ pub fn run(args: ActorArgs) -> Result<()> {
         let result = runtime.block_on(session(&args, &mut assets, &mut chunks_sent, &mut failures));
         match result {
             Ok(SessionEnd::Done) => return Ok(()),
+            Ok(SessionEnd::Refused(status)) => {
+                return Err(anyhow!(
+                    "the learner refused to register this actor ({:?}: {}); the same request \
+                     would be refused again, so the actor stops",
+                    status.code(),
+                    status.message()
+                ))
+            }
             Err(_) if parent_gone(args.parent) => {
                 tracing::info!("the parent process is gone; exiting");
                 return Ok(());
@@ -116,9 +134,12 @@ async fn session(
                 hostname: std::env::var("HOSTNAME").unwrap_or_default(),
             }),
         })
-        .await
-        .context("registering")?
-        .into_inner();
+        .await;
+    let reg = match reg {
+        Ok(r) => r.into_inner(),
+        Err(s) if refused_for_good(s.code()) => return Ok(SessionEnd::Refused(s)),
+        Err(s) => return Err(anyhow::Error::new(s).context("registering")),
+    };
     let layout = Layout::from_proto(
         reg.layout
             .as_ref()

@@ -23,8 +23,8 @@ struct Args {
     /// Name shown in the learner's status (default: host name and pid).
     #[arg(long, env = "WBC_ACTOR_NAME")]
     name: Option<String>,
-    /// Stop after this many chunks.
-    #[arg(long)]
+    /// Stop after this many chunks (at least 1).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     max_chunks: Option<u64>,
     /// Exit once the process with this pid is gone (used by `wbc train --local`).
     #[arg(long)]

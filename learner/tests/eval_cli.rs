@@ -361,6 +361,40 @@ fn wbc_eval_refuses_bad_inputs_clearly() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown terrain"));
 
+    // A mistyped --run-dir is named before the evaluation runs, not after it.
+    let out = eval(&["--baselines", "--run-dir", "runs/no-such-run"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--run-dir") && !err.contains("wbc-eval: run config"),
+        "{err}"
+    );
+
+    // A checkpoint file outside a run's checkpoints/ reads the config.toml beside it (as in
+    // the shipped bundle's checkpoint/ folder), not the embedded default.
+    let dir = tmp("beside");
+    let run = dir.join("run");
+    fake_run(&run);
+    let file = std::fs::read_dir(run.join("checkpoints"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    std::fs::copy(&file, dir.join("policy.ckpt")).unwrap();
+    std::fs::copy(run.join("config.toml"), dir.join("config.toml")).unwrap();
+    let out = eval(&[
+        "--checkpoint",
+        dir.join("policy.ckpt").to_str().unwrap(),
+        "--terrains",
+        "lava",
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    let want = format!("run config from {}", dir.join("config.toml").display());
+    assert!(err.contains(&want), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+
     // A policy whose observation size does not match the config's.
     let dir = tmp("bad");
     let ac = learner::ActorCritic::new(

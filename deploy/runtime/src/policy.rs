@@ -427,6 +427,10 @@ fn check_manifest(m: &Manifest) -> Result<Checked, LoadError> {
     }
     finite_all("default_joint_positions", &m.default_joint_positions)?;
     finite_all("action_scale", &m.action_scale)?;
+    // Training refuses a scale <= 0; here it would divide the previous-action input by zero.
+    if let Some(s) = m.action_scale.iter().find(|&&s| s <= 0.0) {
+        return Err(invalid("action_scale", format!("must be > 0, has {s}")));
+    }
     finite_all("stiffness", &m.stiffness)?;
     finite_all("damping", &m.damping)?;
     if !(m.policy_rate_hz.is_finite() && m.policy_rate_hz > 0.0) {

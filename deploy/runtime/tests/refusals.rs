@@ -326,6 +326,11 @@ fn invalid_robot_fields() {
             "action_scale",
         ),
         (
+            "scale-zero",
+            Box::new(|m| m["action_scale"] = json!([0.0])),
+            "action_scale",
+        ),
+        (
             "default-len",
             Box::new(|m| {
                 m["default_joint_positions"].as_array_mut().unwrap().pop();

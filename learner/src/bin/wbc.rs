@@ -32,7 +32,9 @@ struct RunArgs {
     /// Run config (TOML); the embedded default when omitted (see `wbc config`).
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Training iterations (overrides train.runner.max_iterations).
+    /// The iteration to train up to, counted from the run's first (overrides
+    /// train.runner.max_iterations): a run resumed at iteration 1400 with --iterations 2000
+    /// trains 600 more.
     #[arg(long)]
     iterations: Option<u64>,
     /// Where checkpoints, TensorBoard logs and the exported policy go.
@@ -205,7 +207,20 @@ enum Cmd {
 fn load_config(a: &RunArgs) -> Result<RunConfig> {
     let mut c = match &a.config {
         Some(p) => RunConfig::from_file(p).map_err(|e| anyhow!(e))?,
-        None => RunConfig::embedded(),
+        None => {
+            // A run directory keeps the config it was trained with (`config.toml`): resuming,
+            // exporting or regearing it without --config uses that, not the embedded default,
+            // whose action mode or observations may differ.
+            let embedded = RunConfig::embedded();
+            let dir = a.run_dir.as_ref().unwrap_or(&embedded.cluster.run_dir);
+            let own = dir.join("config.toml");
+            if own.is_file() {
+                eprintln!("config: {} (the run's own)", own.display());
+                RunConfig::from_file(&own).map_err(|e| anyhow!(e))?
+            } else {
+                embedded
+            }
+        }
     };
     if let Some(i) = a.iterations {
         c.train.runner.max_iterations = i;
@@ -257,7 +272,11 @@ fn save_as_new_run(config: &RunConfig, ckpt: &learner::Checkpoint, verb: &str) -
             dir.display()
         );
     }
-    Ok(mgr.save(ckpt)?)
+    let path = mgr.save(ckpt)?;
+    // The new run's config, as `wbc train` writes it: `wbc export` and `wbc-eval` read it.
+    let own = config.cluster.run_dir.join("config.toml");
+    std::fs::write(&own, config.to_toml()).with_context(|| format!("writing {}", own.display()))?;
+    Ok(path)
 }
 
 fn widen(config: &RunConfig, from: &RunConfig, checkpoint: &Path) -> Result<()> {
@@ -378,8 +397,23 @@ fn train(
     local: Option<(usize, usize, String)>,
 ) -> Result<()> {
     std::fs::create_dir_all(&config.cluster.run_dir)?;
-    std::fs::write(config.cluster.run_dir.join("config.toml"), config.to_toml())?;
     let mut node = LearnerNode::start(config.clone(), security).map_err(|e| anyhow!(e))?;
+    let (at, to) = (node.trainer.iteration, config.train.runner.max_iterations);
+    // Equal is allowed: it writes the checkpoint and the export and stops (`--iterations 0`
+    // on a new run dir is how the Kubernetes validation builds a model).
+    if to < at {
+        node.shutdown();
+        bail!(
+            "{} is already at iteration {at}, past iteration {to}, the one to train up to \
+             (train.runner.max_iterations or --iterations, counted from the run's first): \
+             pass a larger --iterations, or `wbc export` to export it as it is",
+            config.cluster.run_dir.display()
+        );
+    }
+    if let Err(e) = keep_config(&config, at) {
+        node.shutdown();
+        return Err(e);
+    }
     let mut children = match &local {
         Some((n, envs, token)) => {
             spawn_actors(*n, node.addr, token, *envs, config.cluster.actor_threads)?
@@ -387,9 +421,7 @@ fn train(
         None => Vec::new(),
     };
     eprintln!(
-        "training {} iterations from iteration {} (run dir {}, learner at {})",
-        config.train.runner.max_iterations,
-        node.trainer.iteration,
+        "training from iteration {at} to {to} (run dir {}, learner at {})",
         config.cluster.run_dir.display(),
         node.addr
     );
@@ -402,6 +434,25 @@ fn train(
     node.shutdown();
     result?;
     export(&config, &robot, &config.cluster.run_dir.join("export"))
+}
+
+/// Writes the run's `config.toml`. A resumed run whose config changed keeps the one it ran
+/// under so far as `config.until-<iteration>.toml`, so no record of a run's settings is lost.
+fn keep_config(config: &RunConfig, at: u64) -> Result<()> {
+    let own = config.cluster.run_dir.join("config.toml");
+    let text = config.to_toml();
+    if let Ok(old) = std::fs::read_to_string(&own) {
+        if old != text {
+            let kept = config
+                .cluster
+                .run_dir
+                .join(format!("config.until-{at}.toml"));
+            std::fs::rename(&own, &kept)
+                .with_context(|| format!("keeping {} as {}", own.display(), kept.display()))?;
+            tracing::warn!(kept = %kept.display(), "the run config changed; the previous one is kept");
+        }
+    }
+    std::fs::write(&own, text).with_context(|| format!("writing {}", own.display()))
 }
 
 /// The expert's settings beyond its kind.
@@ -601,16 +652,21 @@ fn main() -> Result<()> {
             actors,
             envs,
         } => {
-            let config = load_config(&run)?;
+            let mut config = load_config(&run)?;
             if local {
+                // The overrides go through the config's own checks (>= 1 actor and env).
+                config.cluster.local_actors = actors.unwrap_or(config.cluster.local_actors);
+                config.cluster.envs_per_actor = envs.unwrap_or(config.cluster.envs_per_actor);
+                config
+                    .validate()
+                    .map_err(|e| anyhow!("--actors / --envs: {e}"))?;
                 let token = random_token();
                 let security = ServerSecurity {
                     bind: "127.0.0.1:0".parse()?,
                     token: Some(Token::new(&token, "generated")?),
                     tls: None,
                 };
-                let n = actors.unwrap_or(config.cluster.local_actors);
-                let e = envs.unwrap_or(config.cluster.envs_per_actor);
+                let (n, e) = (config.cluster.local_actors, config.cluster.envs_per_actor);
                 train(config, security, Some((n, e, token)))
             } else {
                 Err(anyhow!("train without --local needs actors: run `wbc learner` and `wbc-actor` processes, or add --local"))

@@ -104,11 +104,26 @@ impl RunConfig {
         self.sim.terrain.validate().map_err(|e| e.to_string())?;
         self.train.validate().map_err(|e| e.to_string())?;
         let c = &self.cluster;
-        if !(c.straggler_timeout_s.is_finite() && c.straggler_timeout_s > 0.0) {
-            return Err("cluster.straggler_timeout_s must be > 0".into());
+        for (name, s) in [
+            ("straggler_timeout_s", c.straggler_timeout_s),
+            ("actor_timeout_s", c.actor_timeout_s),
+        ] {
+            // A duration the learner can wait for: > 0 and representable (1e20 s is not).
+            if !(s > 0.0 && std::time::Duration::try_from_secs_f64(s).is_ok()) {
+                return Err(format!(
+                    "cluster.{name} must be a finite number of seconds > 0, got {s}"
+                ));
+            }
         }
         if c.envs_per_actor == 0 || c.local_actors == 0 {
             return Err("cluster.envs_per_actor and cluster.local_actors must be >= 1".into());
+        }
+        let max_envs = wbc_net::validate::Limits::default().max_envs as usize;
+        if c.envs_per_actor > max_envs {
+            return Err(format!(
+                "cluster.envs_per_actor must be at most {max_envs} (the learner's registration limit), got {}",
+                c.envs_per_actor
+            ));
         }
         Ok(())
     }
@@ -207,6 +222,28 @@ mod tests {
         // Without `extends` the file is read as it is.
         let base = RunConfig::from_file(&dir.join("base.toml")).unwrap();
         assert_eq!(base.sim.task.rewards.tracking.weight, 13.0);
+    }
+
+    #[test]
+    fn cluster_bounds_are_checked_before_anything_waits_on_them() {
+        let refused = |edit: fn(&mut ClusterConfig), says: &str| {
+            let mut c = RunConfig::embedded();
+            edit(&mut c.cluster);
+            let e = c.validate().unwrap_err();
+            assert!(e.contains(says), "{e}");
+        };
+        refused(|c| c.actor_timeout_s = -1.0, "cluster.actor_timeout_s");
+        refused(|c| c.actor_timeout_s = f64::NAN, "cluster.actor_timeout_s");
+        // Finite but past what a Duration holds: would panic where the learner waits.
+        refused(
+            |c| c.straggler_timeout_s = 1e20,
+            "cluster.straggler_timeout_s",
+        );
+        refused(|c| c.local_actors = 0, "local_actors must be >= 1");
+        refused(|c| c.envs_per_actor = 70_000, "at most 65536");
+        let mut c = RunConfig::embedded();
+        c.cluster.envs_per_actor = 65_536;
+        c.validate().unwrap();
     }
 
     #[test]

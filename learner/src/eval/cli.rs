@@ -124,6 +124,8 @@ struct Loaded {
     /// `Some(Some(rates))` (one per joint) for target-velocity actions, `Some(None)` for
     /// position actions.
     trained_max_rate: Option<Option<Vec<f64>>>,
+    /// The run config hash a checkpoint was trained under (`runner_state.run_config_hash`).
+    trained_config_hash: Option<String>,
 }
 
 fn load_bundle(dir: &Path) -> Result<Loaded> {
@@ -180,6 +182,8 @@ fn load_bundle(dir: &Path) -> Result<Loaded> {
         policy: Some(policy),
         config,
         run_dir: None,
+        // The manifest's action mode is checked instead (its hash is the TrainConfig's).
+        trained_config_hash: None,
     })
 }
 
@@ -207,10 +211,20 @@ fn load_checkpoint(path: &Path) -> Result<Loaded> {
     };
     let ac = ActorCritic::from_checkpoint(&ckpt, Device::Cpu)?;
     let spec = ac.policy.spec();
-    let config = run_dir
-        .as_ref()
-        .map(|d| d.join("config.toml"))
-        .filter(|p| p.is_file());
+    // The run's config.toml, else one beside the checkpoint (a bundle's `checkpoint/` folder
+    // keeps the run's config there).
+    let beside = if path.is_dir() {
+        path.to_path_buf()
+    } else {
+        path.parent().map(Path::to_path_buf).unwrap_or_default()
+    };
+    let config = [
+        run_dir.as_ref().map(|d| d.join("config.toml")),
+        Some(beside.join("config.toml")),
+    ]
+    .into_iter()
+    .flatten()
+    .find(|p| p.is_file());
     tracing::info!(checkpoint = %file.display(), iteration = ckpt.meta.iteration, "loaded");
     Ok(Loaded {
         policy: Some(ac.policy.detached_copy()),
@@ -225,6 +239,9 @@ fn load_checkpoint(path: &Path) -> Result<Loaded> {
         },
         // Its sim config is the run's config.toml, found above unless --config overrides it.
         trained_max_rate: None,
+        trained_config_hash: ckpt.meta.runner_state["run_config_hash"]
+            .as_str()
+            .map(str::to_string),
         config,
         run_dir,
     })
@@ -284,6 +301,10 @@ pub fn run(args: Args) -> Result<()> {
     if args.commands == 0 {
         bail!("--commands must be >= 1");
     }
+    if let Some(d) = &args.run_dir {
+        // Checked now, not after an evaluation that can take hours.
+        curves::read_run_dir(d).map_err(|e| anyhow!("--run-dir: {e}"))?;
+    }
     let loaded = match (&args.policy, &args.checkpoint) {
         (Some(d), _) => load_bundle(d)?,
         (None, Some(c)) => load_checkpoint(c)?,
@@ -300,11 +321,21 @@ pub fn run(args: Args) -> Result<()> {
                 config: None,
                 run_dir: None,
                 trained_max_rate: None,
+                trained_config_hash: None,
             }
         }
     };
     let (config, config_from) = load_config(args.config.as_deref(), loaded.config.as_deref())?;
     eprintln!("wbc-eval: run config from {config_from}");
+    if let Some(h) = &loaded.trained_config_hash {
+        if *h != config.hash() {
+            eprintln!(
+                "wbc-eval: note: the checkpoint was trained under run config {h}, the evaluation \
+                 runs under {} ({config_from})",
+                config.hash()
+            );
+        }
+    }
     let masses = parse_masses(&args.masses)?;
     let kinds = parse_terrains(&args.terrains).map_err(|e| anyhow!("--terrains: {e}"))?;
     let levels = args.levels.unwrap_or(config.sim.terrain.num_rows).max(1);
