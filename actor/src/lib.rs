@@ -48,9 +48,12 @@ enum SessionEnd {
 
 /// Registration refusals that name the request itself, not the learner's state: a learner
 /// that is starting, busy or gone answers with other codes, and those are retried.
-fn refused_for_good(code: tonic::Code) -> bool {
+fn refused_for_good(status: &tonic::Status) -> bool {
     use tonic::Code::*;
-    matches!(code, InvalidArgument | Unauthenticated | PermissionDenied)
+    matches!(
+        status.code(),
+        InvalidArgument | Unauthenticated | PermissionDenied
+    ) || wbc_net::refusal::refusal_reason(status) == Some("protocol_version")
 }
 
 /// Parses the run config the learner sent; its optional `[resume]` table carries the curriculum
@@ -137,7 +140,7 @@ async fn session(
         .await;
     let reg = match reg {
         Ok(r) => r.into_inner(),
-        Err(s) if refused_for_good(s.code()) => return Ok(SessionEnd::Refused(s)),
+        Err(s) if refused_for_good(&s) => return Ok(SessionEnd::Refused(s)),
         Err(s) => return Err(anyhow::Error::new(s).context("registering")),
     };
     let layout = Layout::from_proto(
@@ -273,4 +276,29 @@ async fn session(
     };
     watcher.abort();
     result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::refused_for_good;
+    use wbc_net::refusal::Refusal;
+
+    #[test]
+    fn registration_refusals_that_retrying_cannot_fix_stop_the_actor() {
+        let stops = |r: Refusal| refused_for_good(&r.to_status());
+        assert!(stops(Refusal::ProtocolVersion {
+            got: 0,
+            supported: 1
+        }));
+        assert!(stops(Refusal::InvalidValue {
+            what: "num_envs".into(),
+            detail: "0 is not in 1..=65536".into()
+        }));
+        assert!(refused_for_good(&tonic::Status::unauthenticated(
+            "bad token"
+        )));
+        // A learner that is not ready, or one that expired this actor, is worth retrying.
+        assert!(!stops(Refusal::UnknownActor(3)));
+        assert!(!refused_for_good(&tonic::Status::unavailable("starting")));
+    }
 }

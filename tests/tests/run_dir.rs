@@ -61,6 +61,12 @@ fn a_run_dir_keeps_its_config_and_counts_iterations_from_its_first() {
         first
     );
 
+    // Going on to a later iteration is not a change of config: nothing is kept aside.
+    let (ok, out) = train(&run, 2);
+    assert!(ok, "{out}");
+    assert!(!run_dir.join("config.until-1.toml").exists());
+    let second = std::fs::read_to_string(run_dir.join("config.toml")).unwrap();
+
     // Resuming under a changed config keeps the one the run used so far.
     let mut doc: toml::Table = std::fs::read_to_string(&run.config)
         .unwrap()
@@ -71,17 +77,15 @@ fn a_run_dir_keeps_its_config_and_counts_iterations_from_its_first() {
         .unwrap()
         .insert("entropy_coef".into(), toml::Value::Float(0.002));
     std::fs::write(&run.config, toml::to_string(&doc).unwrap()).unwrap();
-    let (ok, out) = train(&run, 2);
+    let (ok, out) = train(&run, 3);
     assert!(ok, "{out}");
     assert_eq!(
-        std::fs::read_to_string(run_dir.join("config.until-1.toml")).unwrap(),
-        first
+        std::fs::read_to_string(run_dir.join("config.until-2.toml")).unwrap(),
+        second
     );
     let now = std::fs::read_to_string(run_dir.join("config.toml")).unwrap();
-    assert!(
-        now != first && now.contains("entropy_coef = 0.002"),
-        "{now}"
-    );
+    assert!(now.contains("entropy_coef = 0.002"), "{now}");
+    assert!(!second.contains("entropy_coef = 0.002"), "{second}");
 
     // No local actor would hang the learner waiting for data: refused up front.
     let out = wbc(

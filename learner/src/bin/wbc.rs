@@ -29,7 +29,8 @@ struct Cli {
 
 #[derive(clap::Args, Clone)]
 struct RunArgs {
-    /// Run config (TOML); the embedded default when omitted (see `wbc config`).
+    /// Run config (TOML). When omitted: the run directory's own config.toml if it has one,
+    /// else the embedded default (see `wbc config`).
     #[arg(long)]
     config: Option<PathBuf>,
     /// The iteration to train up to, counted from the run's first (overrides
@@ -216,7 +217,10 @@ fn load_config(a: &RunArgs) -> Result<RunConfig> {
             let own = dir.join("config.toml");
             if own.is_file() {
                 eprintln!("config: {} (the run's own)", own.display());
-                RunConfig::from_file(&own).map_err(|e| anyhow!(e))?
+                let mut c = RunConfig::from_file(&own).map_err(|e| anyhow!(e))?;
+                // The file may have been copied from another run: this directory is the run.
+                c.cluster.run_dir = dir.clone();
+                c
             } else {
                 embedded
             }
@@ -438,19 +442,38 @@ fn train(
 
 /// Writes the run's `config.toml`. A resumed run whose config changed keeps the one it ran
 /// under so far as `config.until-<iteration>.toml`, so no record of a run's settings is lost.
+/// Only a change in what the run trains counts: the iteration to stop at and where the
+/// directory is are not settings of the run.
 fn keep_config(config: &RunConfig, at: u64) -> Result<()> {
-    let own = config.cluster.run_dir.join("config.toml");
+    let dir = &config.cluster.run_dir;
+    let own = dir.join("config.toml");
     let text = config.to_toml();
-    if let Ok(old) = std::fs::read_to_string(&own) {
-        if old != text {
-            let kept = config
-                .cluster
-                .run_dir
-                .join(format!("config.until-{at}.toml"));
-            std::fs::rename(&own, &kept)
-                .with_context(|| format!("keeping {} as {}", own.display(), kept.display()))?;
-            tracing::warn!(kept = %kept.display(), "the run config changed; the previous one is kept");
-        }
+    let settings = |c: &RunConfig| {
+        let mut c = c.clone();
+        c.train.runner.max_iterations = 0;
+        c.cluster.run_dir = PathBuf::new();
+        c.to_toml()
+    };
+    let changed = match std::fs::read_to_string(&own) {
+        Ok(old) => match RunConfig::from_toml(&old) {
+            Ok(prev) => settings(&prev) != settings(config),
+            // Unreadable as a config: still the only record of what ran, so keep it.
+            Err(_) => old != text,
+        },
+        Err(_) => false,
+    };
+    if changed {
+        // Never over an earlier kept file (two changed resumes before a new checkpoint).
+        let kept = (1..)
+            .map(|k| match k {
+                1 => dir.join(format!("config.until-{at}.toml")),
+                k => dir.join(format!("config.until-{at}.{k}.toml")),
+            })
+            .find(|p| !p.exists())
+            .expect("some name is free");
+        std::fs::rename(&own, &kept)
+            .with_context(|| format!("keeping {} as {}", own.display(), kept.display()))?;
+        tracing::warn!(kept = %kept.display(), "the run config changed; the previous one is kept");
     }
     std::fs::write(&own, text).with_context(|| format!("writing {}", own.display()))
 }

@@ -121,7 +121,7 @@ impl RunConfig {
         let max_envs = wbc_net::validate::Limits::default().max_envs as usize;
         if c.envs_per_actor > max_envs {
             return Err(format!(
-                "cluster.envs_per_actor must be at most {max_envs} (the learner's registration limit), got {}",
+                "cluster.envs_per_actor must be at most {max_envs}, got {}",
                 c.envs_per_actor
             ));
         }
