@@ -108,3 +108,25 @@ fn a_killed_local_run_takes_its_actors_with_it() {
         std::thread::sleep(Duration::from_millis(500));
     }
 }
+
+#[test]
+fn a_local_run_whose_actors_all_died_stops_with_the_reason() {
+    let run = Run::new("local-actors-dead", "");
+    let mut train = common::local_train(&run, 100_000);
+    train.wait_iteration(2, T);
+    let actors = common::children_of(train.child.id());
+    assert_eq!(actors.len(), 2, "two local actors run");
+    for pid in actors {
+        let killed = std::process::Command::new("kill")
+            .args(["-9", &pid.to_string()])
+            .status()
+            .unwrap();
+        assert!(killed.success());
+    }
+    // Nobody can join a --local run: the learner stops instead of waiting for data forever.
+    train.wait_for(T, "the learner's reason", |l| {
+        l.contains("every local actor exited")
+    });
+    let status = train.child.wait().unwrap();
+    assert!(!status.success());
+}

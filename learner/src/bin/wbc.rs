@@ -9,6 +9,9 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
 
 use anyhow::{anyhow, bail, Context, Result};
 use clap::{Parser, Subcommand};
@@ -418,26 +421,84 @@ fn train(
         node.shutdown();
         return Err(e);
     }
-    let mut children = match &local {
+    let children = match &local {
         Some((n, envs, token)) => {
             spawn_actors(*n, node.addr, token, *envs, config.cluster.actor_threads)?
         }
         None => Vec::new(),
     };
+    let watch = LocalActors::watch(children, node.shared.clone());
     eprintln!(
         "training from iteration {at} to {to} (run dir {}, learner at {})",
         config.cluster.run_dir.display(),
         node.addr
     );
     let result = node.trainer.run(|_| {});
-    for c in &mut children {
-        let _ = c.kill();
-        let _ = c.wait();
-    }
+    let ended = watch.stop();
     let robot = node.robot.clone();
     node.shutdown();
+    if let Some(statuses) = ended {
+        bail!(
+            "every local actor exited ({statuses}) and no other actor can join a --local run: \
+             stopped at iteration {}; their output above says why, and the run resumes from \
+             its newest checkpoint",
+            newest_iteration(&config)
+        );
+    }
     result?;
     export(&config, &robot, &config.cluster.run_dir.join("export"))
+}
+
+/// The newest checkpoint's iteration of a run (for messages), 0 when there is none.
+fn newest_iteration(config: &RunConfig) -> u64 {
+    CheckpointManager::new(config.cluster.run_dir.join("checkpoints"), 1)
+        .ok()
+        .and_then(|m| m.list().ok())
+        .and_then(|l| l.last().map(|(i, _)| *i))
+        .unwrap_or(0)
+}
+
+/// The actors `train --local` started. A thread polls them: when all have exited (a crash, a
+/// refused registration), nobody can bring data any more, so it stops the trainer instead of
+/// letting it wait forever; a cluster learner keeps waiting, since actors may join later.
+struct LocalActors {
+    done: Arc<AtomicBool>,
+    thread: std::thread::JoinHandle<(Vec<Child>, Option<String>)>,
+}
+
+impl LocalActors {
+    fn watch(mut children: Vec<Child>, shared: Arc<learner::cluster::Shared>) -> Self {
+        let done = Arc::new(AtomicBool::new(false));
+        let stop = done.clone();
+        let thread = std::thread::spawn(move || {
+            while !stop.load(Ordering::Relaxed) && !children.is_empty() {
+                let exited: Vec<_> = children
+                    .iter_mut()
+                    .filter_map(|c| c.try_wait().ok().flatten())
+                    .collect();
+                if exited.len() == children.len() {
+                    let said: Vec<String> = exited.iter().map(|s| s.to_string()).collect();
+                    shared.shutdown.store(true, Ordering::Relaxed);
+                    return (children, Some(said.join(", ")));
+                }
+                std::thread::sleep(Duration::from_millis(500));
+            }
+            (children, None)
+        });
+        Self { done, thread }
+    }
+
+    /// Stops watching and ends the actors; `Some(their exit statuses)` when they had all
+    /// exited by themselves.
+    fn stop(self) -> Option<String> {
+        self.done.store(true, Ordering::Relaxed);
+        let (mut children, ended) = self.thread.join().expect("the actor watcher panicked");
+        for c in &mut children {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+        ended
+    }
 }
 
 /// Writes the run's `config.toml`. A resumed run whose config changed keeps the one it ran
