@@ -398,11 +398,7 @@ fn random_token() -> String {
         .collect()
 }
 
-fn train(
-    config: RunConfig,
-    security: ServerSecurity,
-    local: Option<(usize, usize, String)>,
-) -> Result<()> {
+fn train(config: RunConfig, security: ServerSecurity, local_token: Option<String>) -> Result<()> {
     std::fs::create_dir_all(&config.cluster.run_dir)?;
     let mut node = LearnerNode::start(config.clone(), security).map_err(|e| anyhow!(e))?;
     let (at, to) = (node.trainer.iteration, config.train.runner.max_iterations);
@@ -421,10 +417,15 @@ fn train(
         node.shutdown();
         return Err(e);
     }
-    let children = match &local {
-        Some((n, envs, token)) => {
-            spawn_actors(*n, node.addr, token, *envs, config.cluster.actor_threads)?
-        }
+    let c = &config.cluster;
+    let children = match &local_token {
+        Some(token) => spawn_actors(
+            c.local_actors,
+            node.addr,
+            token,
+            c.envs_per_actor,
+            c.actor_threads,
+        )?,
         None => Vec::new(),
     };
     let watch = LocalActors::watch(children, node.shared.clone());
@@ -435,27 +436,17 @@ fn train(
     );
     let result = node.trainer.run(|_| {});
     let ended = watch.stop();
-    let robot = node.robot.clone();
+    let (robot, reached) = (node.robot.clone(), node.trainer.iteration);
     node.shutdown();
     if let Some(statuses) = ended {
         bail!(
             "every local actor exited ({statuses}) and no other actor can join a --local run: \
-             stopped at iteration {}; their output above says why, and the run resumes from \
-             its newest checkpoint",
-            newest_iteration(&config)
+             stopped at iteration {reached}; their output above says why, and the run resumes \
+             from its newest checkpoint"
         );
     }
     result?;
     export(&config, &robot, &config.cluster.run_dir.join("export"))
-}
-
-/// The newest checkpoint's iteration of a run (for messages), 0 when there is none.
-fn newest_iteration(config: &RunConfig) -> u64 {
-    CheckpointManager::new(config.cluster.run_dir.join("checkpoints"), 1)
-        .ok()
-        .and_then(|m| m.list().ok())
-        .and_then(|l| l.last().map(|(i, _)| *i))
-        .unwrap_or(0)
 }
 
 /// The actors `train --local` started. A thread polls them: when all have exited (a crash, a
@@ -750,8 +741,7 @@ fn main() -> Result<()> {
                     token: Some(Token::new(&token, "generated")?),
                     tls: None,
                 };
-                let (n, e) = (config.cluster.local_actors, config.cluster.envs_per_actor);
-                train(config, security, Some((n, e, token)))
+                train(config, security, Some(token))
             } else {
                 Err(anyhow!("train without --local needs actors: run `wbc learner` and `wbc-actor` processes, or add --local"))
             }

@@ -301,10 +301,13 @@ pub fn run(args: Args) -> Result<()> {
     if args.commands == 0 {
         bail!("--commands must be >= 1");
     }
-    if let Some(d) = &args.run_dir {
-        // Checked now, not after an evaluation that can take hours.
-        curves::read_run_dir(d).map_err(|e| anyhow!("--run-dir: {e}"))?;
-    }
+    // Read now, so a mistyped --run-dir is named before an evaluation that can take hours.
+    let given_curves = args
+        .run_dir
+        .as_deref()
+        .map(curves::read_run_dir)
+        .transpose()
+        .map_err(|e| anyhow!("--run-dir: {e}"))?;
     let loaded = match (&args.policy, &args.checkpoint) {
         (Some(d), _) => load_bundle(d)?,
         (None, Some(c)) => load_checkpoint(c)?,
@@ -464,8 +467,14 @@ pub fn run(args: Args) -> Result<()> {
             .map_err(|e| anyhow!("{}: {e}", p.display()))?;
         written.push(p);
     }
-    if let Some(dir) = args.run_dir.clone().or(loaded.run_dir.clone()) {
-        match curves::read_run_dir(&dir) {
+    // --run-dir's curves, else the curves of the checkpoint's run, if it has any.
+    let curves = match (given_curves, &loaded.run_dir) {
+        (Some(c), _) => Some(Ok(c)),
+        (None, Some(dir)) => Some(curves::read_run_dir(dir)),
+        (None, None) => None,
+    };
+    if let Some(curves) = curves {
+        match curves {
             Ok((scalars, from)) => {
                 let p = out.join("training_curves.png");
                 let found = plots::training_curves(&scalars, &p)
@@ -476,7 +485,6 @@ pub fn run(args: Args) -> Result<()> {
                 );
                 written.push(p);
             }
-            Err(e) if args.run_dir.is_some() => bail!("--run-dir: {e}"),
             Err(e) => tracing::warn!("no training curves: {e}"),
         }
     }
