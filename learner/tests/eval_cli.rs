@@ -189,18 +189,38 @@ fn wbc_eval_writes_every_output_deterministically() {
         "{md}"
     );
     assert!(md.contains("0.83 / 3.45"), "{md}");
+    // By what the commands need: every class of every flat run, counts summing to the set.
+    assert!(
+        md.contains("what the command needs of a robot that keeps its feet"),
+        "{md}"
+    );
+    let by_need = res["needs"].as_array().unwrap();
+    assert_eq!(by_need.len(), 6 * controllers.len() * 3);
+    for ctrl in controllers {
+        let n: u64 = by_need
+            .iter()
+            .filter(|r| r["controller"] == ctrl && r["mass"] == "0-2")
+            .map(|r| r["commands"].as_u64().unwrap())
+            .sum();
+        assert_eq!(n, 8, "{ctrl}");
+    }
     let csv = std::fs::read_to_string(a.join("commands.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 6 * controllers.len() * 8);
     // The trunk's window speeds: empty for a failed command, zero with the base held, and
     // the free policy's trunk moves (it stands on its legs). The command's geometry is there
     // for every command; standing still, the error over the window is where the end effector
     // was when the command came (the zero action holds the arm where it is).
+    // What each command needs is the command's, the same for every controller and payload.
     let mut free_speed = 0.0;
     let (mut zero_rows, mut zero_gap) = (0, (0.0, 0.0));
+    let mut needs: std::collections::BTreeMap<String, String> = Default::default();
     for line in csv.lines().skip(1) {
         let f: Vec<&str> = line.split(',').collect();
-        assert_eq!(f.len(), 14, "{line}");
-        let g: Vec<f64> = f[10..].iter().map(|v| v.parse().unwrap()).collect();
+        assert_eq!(f.len(), 15, "{line}");
+        assert!(["arm", "trunk", "step"].contains(&f[14]), "{line}");
+        let first = needs.entry(f[4].to_string()).or_insert(f[14].to_string());
+        assert_eq!(first, f[14], "{line}");
+        let g: Vec<f64> = f[10..14].iter().map(|v| v.parse().unwrap()).collect();
         let (reach, turn, radius) = (g[0], g[1], g[2]);
         assert!(
             reach > 0.0 && (0.0..=180.0).contains(&turn) && radius >= 0.0,

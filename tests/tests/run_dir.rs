@@ -1,7 +1,8 @@
 //! What a run directory keeps and what the tools read from it, with real processes: the
 //! config a run was trained with is the one resuming and exporting use, a changed config does
 //! not overwrite the old one, `--iterations` counts from the run's first iteration, and inputs
-//! that could only hang (no actors, an actor the learner refuses) stop with the reason.
+//! that could only hang or be refused later (no actors, an actor the learner refuses, more
+//! envs than a chunk may carry) stop with the reason.
 
 mod common;
 
@@ -49,13 +50,17 @@ fn a_run_dir_keeps_its_config_and_counts_iterations_from_its_first() {
     let manifest = std::fs::read_to_string(run_dir.join("export/manifest.json")).unwrap();
     assert!(manifest.contains("target_max_rate"), "{manifest}");
 
-    // An iteration below the run's is refused, and leaves the run's config as it was.
+    // An iteration below the run's is refused, and leaves the run's config as it was; the
+    // refusal comes before a TensorBoard file is opened.
+    let tb_files = || std::fs::read_dir(run_dir.join("tb")).unwrap().count();
+    let before = tb_files();
     let (ok, out) = train(&run, 0);
     assert!(!ok, "{out}");
     assert!(
         out.contains("already at iteration 1, past iteration 0"),
         "{out}"
     );
+    assert_eq!(tb_files(), before);
     assert_eq!(
         std::fs::read_to_string(run_dir.join("config.toml")).unwrap(),
         first
@@ -98,6 +103,20 @@ fn a_run_dir_keeps_its_config_and_counts_iterations_from_its_first() {
         err.contains("--actors / --envs") && err.contains("local_actors"),
         "{err}"
     );
+
+    // Envs whose chunk registration would refuse for its size: refused before any actor is
+    // spawned (which would only be refused in turn) or the run directory is touched.
+    let out = wbc(
+        &run,
+        &["train", "--local", "--envs", "60000", "--run-dir", "run3"],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(
+        err.contains("cluster.envs_per_actor 60000") && err.contains("exceeds the limit"),
+        "{err}"
+    );
+    assert!(!run.dir.join("run3/tb").exists());
     let _ = std::fs::remove_dir_all(&run.dir);
 }
 

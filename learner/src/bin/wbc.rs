@@ -402,17 +402,6 @@ fn train(config: RunConfig, security: ServerSecurity, local_token: Option<String
     std::fs::create_dir_all(&config.cluster.run_dir)?;
     let mut node = LearnerNode::start(config.clone(), security).map_err(|e| anyhow!(e))?;
     let (at, to) = (node.trainer.iteration, config.train.runner.max_iterations);
-    // Equal is allowed: it writes the checkpoint and the export and stops (`--iterations 0`
-    // on a new run dir is how the Kubernetes validation builds a model).
-    if to < at {
-        node.shutdown();
-        bail!(
-            "{} is already at iteration {at}, past iteration {to}, the one to train up to \
-             (train.runner.max_iterations or --iterations, counted from the run's first): \
-             pass a larger --iterations, or `wbc export` to export it as it is",
-            config.cluster.run_dir.display()
-        );
-    }
     if let Err(e) = keep_config(&config, at) {
         node.shutdown();
         return Err(e);

@@ -98,6 +98,18 @@ impl Trainer {
             shared.slots.lock().expect("slots lock").state = slots;
             tracing::info!(path = %path.display(), iteration, "resumed from checkpoint");
         }
+        // Refused here, before a TensorBoard file is opened or the server binds its port.
+        // Equal is allowed: it writes the checkpoint and the export and stops (`--iterations
+        // 0` on a new run dir is how the Kubernetes validation builds a model).
+        let to = config.train.runner.max_iterations;
+        if to < iteration {
+            return Err(Error::Config(format!(
+                "{} is already at iteration {iteration}, past iteration {to}, the one to train \
+                 up to (train.runner.max_iterations or --iterations, counted from the run's \
+                 first): pass a larger --iterations, or `wbc export` to export it as it is",
+                run_dir.display()
+            )));
+        }
         ppo.apply_noise_std_override()?;
         if config.train.ppo.imitation_coef > 0.0 {
             // The group first: a config error should not wait for a large file to load.

@@ -3,11 +3,14 @@
 //! horizontal radius from the trunk. Far targets need the trunk and legs, low ones a crouch;
 //! these bins are where sessions 23–26 (docs/RESULTS.md) found the policy's error, and
 //! `results.md` now gives them for every evaluation instead of a script over `commands.csv`.
+//! The commands are also grouped by what each needs of a robot that keeps its feet
+//! (`sim_core::task::reach`): the arm alone, the trunk too, or a step.
 
 use std::fmt::Write as _;
 
 use serde::Serialize;
 use sim_core::eval::{summarize, Summary, SUCCESS_ORI_DEG, SUCCESS_POS_CM};
+use sim_core::task::reach::Need;
 use sim_core::task::{CommandRecord, CommandStart};
 
 use super::protocol::{ControllerKind, EvalRun, Setup};
@@ -72,16 +75,38 @@ pub struct GeometryRow {
     pub pos_error_share: f64,
 }
 
+/// One [`Need`] class of one flat run.
+#[derive(Clone, Debug, Serialize)]
+pub struct NeedRow {
+    pub controller: ControllerKind,
+    pub mass: String,
+    pub need: Need,
+    #[serde(flatten)]
+    pub summary: Summary,
+    /// This class's part of the run's summed position error over completed commands.
+    pub pos_error_share: f64,
+}
+
+/// A group's summary and its part of `total`, the run's summed position error.
+fn summarize_share(recs: &[CommandRecord], total: f64) -> (Summary, f64) {
+    let pos: f64 = recs.iter().filter_map(|c| c.errors()).map(|e| e.0).sum();
+    let share = if total > 0.0 { pos / total } else { f64::NAN };
+    (summarize(recs), share)
+}
+
+fn total_pos(r: &EvalRun) -> f64 {
+    r.records
+        .iter()
+        .filter_map(|c| c.errors())
+        .map(|e| e.0)
+        .sum()
+}
+
 /// Every bin of every flat run, in run order, then measure, then bin.
 pub fn geometry_rows(runs: &[EvalRun]) -> Vec<GeometryRow> {
     let mut v = Vec::new();
     for r in runs.iter().filter(|r| matches!(r.setup, Setup::Flat)) {
-        let total: f64 = r
-            .records
-            .iter()
-            .filter_map(|c| c.errors())
-            .map(|e| e.0)
-            .sum();
+        let total = total_pos(r);
         for m in Measure::ALL {
             let edges = m.edges();
             let mut bins: Vec<Vec<CommandRecord>> = vec![Vec::new(); edges.len()];
@@ -89,16 +114,43 @@ pub fn geometry_rows(runs: &[EvalRun]) -> Vec<GeometryRow> {
                 bins[m.bin(m.of(&c.start))].push(c.clone());
             }
             for (k, recs) in bins.iter().enumerate() {
-                let pos: f64 = recs.iter().filter_map(|c| c.errors()).map(|e| e.0).sum();
+                let (summary, pos_error_share) = summarize_share(recs, total);
                 v.push(GeometryRow {
                     controller: r.controller,
                     mass: r.mass.to_string(),
                     measure: m,
                     bin_cm: (edges[k], edges.get(k + 1).copied()),
-                    summary: summarize(recs),
-                    pos_error_share: if total > 0.0 { pos / total } else { f64::NAN },
+                    summary,
+                    pos_error_share,
                 });
             }
+        }
+    }
+    v
+}
+
+/// Every need class of every run that carries the classes (flat ones), in run order.
+/// Commands without a class (none from the command set) are left out of the classes but not
+/// of the total the shares are of.
+pub fn need_rows(runs: &[EvalRun]) -> Vec<NeedRow> {
+    let mut v = Vec::new();
+    for r in runs.iter().filter(|r| !r.needs.is_empty()) {
+        let total = total_pos(r);
+        for need in Need::ALL {
+            let recs: Vec<CommandRecord> = r
+                .records
+                .iter()
+                .filter(|c| c.id.and_then(|i| r.needs.get(i)) == Some(&need))
+                .cloned()
+                .collect();
+            let (summary, pos_error_share) = summarize_share(&recs, total);
+            v.push(NeedRow {
+                controller: r.controller,
+                mass: r.mass.to_string(),
+                need,
+                summary,
+                pos_error_share,
+            });
         }
     }
     v
@@ -112,10 +164,69 @@ fn bin_label((lo, hi): (f64, Option<f64>)) -> String {
     }
 }
 
+/// One table's group (a bin or a class) for each controller: its label, and per controller
+/// (the lead first) the summary and share if it has the group.
+struct Group<'a> {
+    label: String,
+    of: Vec<Option<(&'a Summary, f64)>>,
+}
+
+/// A table of `groups`: the lead controller's full figures, every other controller's means.
+fn table(s: &mut String, first: &str, ctrls: &[ControllerKind], groups: &[Group]) {
+    let (lead, others) = ctrls.split_first().expect("a table has a controller");
+    let mut head = vec![
+        first.to_string(),
+        "commands".into(),
+        format!("{} pos mean / median [cm]", lead.title()),
+        "ori mean [°]".into(),
+        "failed".into(),
+        format!("within {SUCCESS_POS_CM} cm & {SUCCESS_ORI_DEG}°"),
+        "share of pos error".into(),
+    ];
+    head.extend(others.iter().map(|c| format!("{} pos / ori", c.title())));
+    let _ = writeln!(s, "| {} |", head.join(" | "));
+    let _ = writeln!(s, "|{}", "---|".repeat(head.len()));
+    for g in groups {
+        let Some((q, share)) = g.of[0] else { continue };
+        let mut cells = vec![
+            g.label.clone(),
+            q.commands.to_string(),
+            format!("{} / {}", num(q.pos_mean_cm), num(q.pos_median_cm)),
+            num(q.ori_mean_deg),
+            q.failed.to_string(),
+            percent(q.success),
+            percent(share),
+        ];
+        for o in &g.of[1..] {
+            cells.push(match o {
+                Some((o, _)) => format!("{} / {}", num(o.pos_mean_cm), num(o.ori_mean_deg)),
+                None => "—".into(),
+            });
+        }
+        let _ = writeln!(s, "| {} |", cells.join(" | "));
+    }
+    let _ = writeln!(s);
+}
+
+/// The controllers of `mass`'s rows in order of appearance.
+fn controllers<'a>(
+    rows: impl Iterator<Item = (&'a str, ControllerKind)>,
+    mass: &str,
+) -> Vec<ControllerKind> {
+    let mut v = Vec::new();
+    for (m, c) in rows {
+        if m == mass && !v.contains(&c) {
+            v.push(c);
+        }
+    }
+    v
+}
+
 /// The `results.md` section: per payload and measure, one row per bin with the policy's
-/// figures (or the first controller's, for baselines only) and every other controller's mean.
-pub fn markdown(s: &mut String, rows: &[GeometryRow]) {
-    if rows.is_empty() {
+/// figures (or the first controller's, for baselines only) and every other controller's mean;
+/// then per payload the same by what the command needs.
+pub fn markdown(s: &mut String, rows: &[GeometryRow], needs: &[NeedRow]) {
+    if rows.is_empty() && needs.is_empty() {
         return;
     }
     let _ = writeln!(
@@ -123,71 +234,74 @@ pub fn markdown(s: &mut String, rows: &[GeometryRow]) {
         "## Where the error is, flat terrain: by where each target lay when it was drawn\n"
     );
     let mut masses: Vec<&str> = Vec::new();
-    for r in rows {
-        if !masses.contains(&r.mass.as_str()) {
-            masses.push(&r.mass);
+    for m in rows
+        .iter()
+        .map(|r| &r.mass)
+        .chain(needs.iter().map(|r| &r.mass))
+    {
+        if !masses.contains(&m.as_str()) {
+            masses.push(m);
         }
     }
     for mass in masses {
-        let of_mass: Vec<&GeometryRow> = rows.iter().filter(|r| r.mass == mass).collect();
-        let mut ctrls: Vec<ControllerKind> = Vec::new();
-        for r in &of_mass {
-            if !ctrls.contains(&r.controller) {
-                ctrls.push(r.controller);
-            }
-        }
-        let (lead, others) = ctrls.split_first().expect("rows of this mass exist");
-        for m in Measure::ALL {
+        let ctrls = controllers(rows.iter().map(|r| (r.mass.as_str(), r.controller)), mass);
+        for m in Measure::ALL.into_iter().filter(|_| !ctrls.is_empty()) {
             let _ = writeln!(s, "### payload {}, {}\n", mass_label_kg(mass), m.title());
-            let mut head = vec![
-                "bin".to_string(),
-                "commands".into(),
-                format!("{} pos mean / median [cm]", lead.title()),
-                "ori mean [°]".into(),
-                "failed".into(),
-                format!("within {SUCCESS_POS_CM} cm & {SUCCESS_ORI_DEG}°"),
-                "share of pos error".into(),
-            ];
-            head.extend(others.iter().map(|c| format!("{} pos / ori", c.title())));
-            let _ = writeln!(s, "| {} |", head.join(" | "));
-            let _ = writeln!(s, "|{}", "---|".repeat(head.len()));
-            let bins = of_mass.iter().filter(|r| r.measure == m);
-            for r in bins.clone().filter(|r| r.controller == *lead) {
-                let q = &r.summary;
-                let mut cells = vec![
-                    bin_label(r.bin_cm),
-                    q.commands.to_string(),
-                    format!("{} / {}", num(q.pos_mean_cm), num(q.pos_median_cm)),
-                    num(q.ori_mean_deg),
-                    q.failed.to_string(),
-                    percent(q.success),
-                    percent(r.pos_error_share),
-                ];
-                for c in others {
-                    cells.push(
-                        match bins
-                            .clone()
-                            .find(|o| o.controller == *c && o.bin_cm == r.bin_cm)
-                        {
-                            Some(o) => format!(
-                                "{} / {}",
-                                num(o.summary.pos_mean_cm),
-                                num(o.summary.ori_mean_deg)
-                            ),
-                            None => "—".into(),
-                        },
-                    );
-                }
-                let _ = writeln!(s, "| {} |", cells.join(" | "));
-            }
-            let _ = writeln!(s);
+            let bins = rows.iter().filter(|r| r.mass == mass && r.measure == m);
+            let groups: Vec<Group> = bins
+                .clone()
+                .filter(|r| r.controller == ctrls[0])
+                .map(|r| Group {
+                    label: bin_label(r.bin_cm),
+                    of: ctrls
+                        .iter()
+                        .map(|c| {
+                            bins.clone()
+                                .find(|o| o.controller == *c && o.bin_cm == r.bin_cm)
+                                .map(|o| (&o.summary, o.pos_error_share))
+                        })
+                        .collect(),
+                })
+                .collect();
+            table(s, "bin", &ctrls, &groups);
+        }
+        let ctrls = controllers(needs.iter().map(|r| (r.mass.as_str(), r.controller)), mass);
+        if !ctrls.is_empty() {
+            let _ = writeln!(
+                s,
+                "### payload {}, what the command needs of a robot that keeps its feet\n",
+                mass_label_kg(mass)
+            );
+            let of_mass = needs.iter().filter(|r| r.mass == mass);
+            let groups: Vec<Group> = Need::ALL
+                .iter()
+                .map(|&need| Group {
+                    label: need.title().into(),
+                    of: ctrls
+                        .iter()
+                        .map(|c| {
+                            of_mass
+                                .clone()
+                                .find(|o| o.controller == *c && o.need == need)
+                                .map(|o| (&o.summary, o.pos_error_share))
+                        })
+                        .collect(),
+                })
+                .collect();
+            table(s, "needs", &ctrls, &groups);
         }
     }
     let _ = writeln!(
         s,
         "Each command is binned by its own controller's trunk and ground when it was drawn, so \
          a bin's count can differ by a few commands between controllers; the count shown is \
-         the first column's.\n"
+         the first column's. What a command needs is solved kinematically (no control) for the \
+         robot in its default stance on flat ground, the same for every controller: met within \
+         {} cm and {}° by the arm alone, by the whole body with every foot kept, or by neither \
+         (`sim_core::task::reach`; `cargo run --release -p sim-core --example reach` prints \
+         the solves).\n",
+        sim_core::task::reach::MET_POS * 100.0,
+        sim_core::task::reach::MET_ORI_DEG,
     );
 }
 
@@ -218,6 +332,19 @@ mod tests {
         }
     }
 
+    /// The policy's run on flat ground at 0–2 kg.
+    fn flat_run(records: Vec<CommandRecord>, needs: Vec<Need>) -> EvalRun {
+        EvalRun {
+            controller: ControllerKind::Policy,
+            mass: MassSpec::Uniform(0.0, 2.0),
+            setup: Setup::Flat,
+            records,
+            missing: 0,
+            course: Course::new(200, 0.02),
+            needs,
+        }
+    }
+
     #[test]
     fn commands_fall_in_the_bin_of_their_geometry_and_shares_sum_to_one() {
         let records = vec![
@@ -226,14 +353,7 @@ mod tests {
             record(1.5, 1.2, Some(0.04)),
             record(1.0, 1.0, None), // exactly on an edge: the upper bin; failed
         ];
-        let run = EvalRun {
-            controller: ControllerKind::Policy,
-            mass: MassSpec::Uniform(0.0, 2.0),
-            setup: Setup::Flat,
-            records,
-            missing: 0,
-            course: Course::new(200, 0.02),
-        };
+        let run = flat_run(records, Vec::new());
         let rows = geometry_rows(std::slice::from_ref(&run));
         let height: Vec<&GeometryRow> = rows
             .iter()
@@ -261,13 +381,64 @@ mod tests {
         assert!((share - 1.0).abs() < 1e-12);
 
         let mut md = String::new();
-        markdown(&mut md, &rows);
+        markdown(&mut md, &rows, &[]);
+        assert!(!md.contains("needs of a robot"), "{md}");
         assert!(
             md.contains("| < 20 | 2 | 6.00 / 6.00 | 1.00 | 0 | 50.0 % | 75.0 % |"),
             "{md}"
         );
         assert!(
             md.contains("| ≥ 100 | 2 | 4.00 / 4.00 | 1.00 | 1 | 50.0 % | 25.0 % |"),
+            "{md}"
+        );
+    }
+
+    #[test]
+    fn commands_are_grouped_by_what_their_index_needs() {
+        let with_id = |id: Option<usize>, pos: Option<f64>| CommandRecord {
+            id,
+            ..record(0.5, 0.5, pos)
+        };
+        let records = vec![
+            with_id(Some(0), Some(0.02)),
+            with_id(Some(1), Some(0.10)),
+            with_id(Some(2), None), // failed: counted, not in the means
+            with_id(Some(3), Some(0.08)),
+            with_id(None, Some(0.20)), // not from the set: no class, still in the total
+        ];
+        let run = flat_run(
+            records,
+            vec![Need::Arm, Need::Step, Need::Step, Need::Trunk],
+        );
+        let rows = need_rows(std::slice::from_ref(&run));
+        let by: Vec<(Need, usize, usize)> = rows
+            .iter()
+            .map(|r| (r.need, r.summary.commands, r.summary.failed))
+            .collect();
+        assert_eq!(
+            by,
+            [(Need::Arm, 1, 0), (Need::Trunk, 1, 0), (Need::Step, 2, 1)]
+        );
+        // Shares of 0.40 m summed: 0.02, 0.08 and 0.10.
+        let shares: Vec<f64> = rows.iter().map(|r| r.pos_error_share).collect();
+        for (got, want) in shares.iter().zip([0.05, 0.2, 0.25]) {
+            assert!((got - want).abs() < 1e-12, "{shares:?}");
+        }
+        // A run without classes (off flat ground) has no rows.
+        let bare = EvalRun {
+            needs: Vec::new(),
+            ..run
+        };
+        assert!(need_rows(std::slice::from_ref(&bare)).is_empty());
+
+        let mut md = String::new();
+        markdown(&mut md, &[], &rows);
+        assert!(
+            md.contains("what the command needs of a robot that keeps its feet"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| a step | 2 | 10.00 / 10.00 | 1.00 | 1 | 0.0 % | 25.0 % |"),
             "{md}"
         );
     }

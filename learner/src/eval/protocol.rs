@@ -15,6 +15,7 @@ use sim_core::eval::{
 use sim_core::setup::{SimAssets, SimConfig};
 use sim_core::task::config::{ActionMode, RandomizationConfig};
 use sim_core::task::ik::WholeBodyIkConfig;
+use sim_core::task::reach::{Need, ReachSolver};
 use sim_core::task::{CommandRecord, PoseTrackingEnv};
 use sim_core::terrain::{TerrainConfig, TerrainKind};
 
@@ -318,6 +319,9 @@ pub struct EvalRun {
     pub missing: usize,
     /// The end effector's mean error over command time.
     pub course: Course,
+    /// What each command of the set needs of a robot that keeps its feet (by command index;
+    /// flat set-ups only, else empty): [`sim_core::task::reach`].
+    pub needs: Vec<Need>,
 }
 
 /// Builds the evaluation env `kind` runs in and, on a grid, spreads its envs over the rows.
@@ -421,6 +425,7 @@ pub fn run_one(
         missing: commands.len() - traced.records.len(),
         records: traced.records,
         course: traced.course,
+        needs: Vec::new(),
     })
 }
 
@@ -457,6 +462,9 @@ pub struct Prepared {
     pub setup: Setup,
     pub assets: SimAssets,
     pub commands: Vec<Isometry3<f64>>,
+    /// What each command needs of a robot that keeps its feet; flat set-ups only (the solves
+    /// assume flat ground under the default stance), else empty.
+    pub needs: Vec<Need>,
 }
 
 /// Builds the terrain, initial states and workspace of a set-up and draws its command set.
@@ -470,10 +478,19 @@ pub fn prepare(plan: &Plan, setup: &Setup) -> Result<Prepared, String> {
         plan.commands,
         plan.seed,
     );
+    let needs = match setup {
+        Setup::Flat => ReachSolver::new(&assets.robot, &config.task.commands)
+            .reach_all(&commands)
+            .iter()
+            .map(|r| r.need())
+            .collect(),
+        Setup::Grid { .. } => Vec::new(),
+    };
     Ok(Prepared {
         setup: setup.clone(),
         assets,
         commands,
+        needs,
     })
 }
 
@@ -508,6 +525,10 @@ pub fn run_all(plan: &Plan) -> Result<(Vec<EvalRun>, Vec<Prepared>), String> {
                     &mut bar,
                 )?;
                 bar.finish(plan.commands);
+                let r = EvalRun {
+                    needs: p.needs.clone(),
+                    ..r
+                };
                 if r.missing > 0 {
                     tracing::warn!(
                         missing = r.missing,

@@ -8,7 +8,7 @@ use std::fmt::Write as _;
 use serde::Serialize;
 use sim_core::eval::{summarize, CoursePoint, Summary, SUCCESS_ORI_DEG, SUCCESS_POS_CM};
 
-use super::geometry::{self, GeometryRow};
+use super::geometry::{self, GeometryRow, NeedRow};
 use super::protocol::{groups, ControllerKind, EvalRun, MassSpec, Setup};
 
 /// The paper's Table I figure we compare against: the policy at the training payload range.
@@ -79,6 +79,8 @@ pub struct Results {
     pub courses: Vec<CourseRow>,
     /// Each flat run's commands binned by where the target lay ([`geometry`]).
     pub geometry: Vec<GeometryRow>,
+    /// Each flat run's commands by what they need of a robot that keeps its feet.
+    pub needs: Vec<NeedRow>,
 }
 
 /// Times into a command [s] that `results.md` and `results.json` give the error at: the
@@ -162,6 +164,7 @@ pub fn results(protocol: ProtocolInfo, policy: PolicyInfo, runs: &[EvalRun]) -> 
         results: rows(runs),
         courses: course_rows(runs),
         geometry: geometry::geometry_rows(runs),
+        needs: geometry::need_rows(runs),
     }
 }
 
@@ -171,16 +174,17 @@ pub fn results(protocol: ProtocolInfo, policy: PolicyInfo, runs: &[EvalRun]) -> 
 pub const COMMANDS_CSV_CORE: &str =
     "controller,mass,terrain,level,command,pos_cm,ori_deg,added_mass_kg";
 
-/// The columns of `commands.csv`: [`COMMANDS_CSV_CORE`], the trunk's window speeds, and where
-/// the command lay when it was drawn (`CommandStart`).
+/// The columns of `commands.csv`: [`COMMANDS_CSV_CORE`], the trunk's window speeds, where
+/// the command lay when it was drawn (`CommandStart`), and what it needs (`reach`).
 pub const COMMANDS_CSV_HEADER: &str = "controller,mass,terrain,level,command,pos_cm,ori_deg,\
-     added_mass_kg,trunk_cm_s,trunk_deg_s,reach_cm,turn_deg,radius_cm,height_cm";
+     added_mass_kg,trunk_cm_s,trunk_deg_s,reach_cm,turn_deg,radius_cm,height_cm,needs";
 
 /// One row per command: controller, mass, terrain, level, command index, errors (empty when
 /// the command failed), the added mass of its episode, the trunk's mean linear and angular
 /// speed over the window (empty when the command failed), and the command's geometry when it
 /// was drawn: end effector to target distance and angle, the target's horizontal distance
-/// from the trunk and its height above the ground.
+/// from the trunk and its height above the ground; then what it needs of a robot that keeps
+/// its feet (`arm`, `trunk`, `step`; empty off flat ground).
 pub fn commands_csv(runs: &[EvalRun]) -> String {
     let mut s = format!("{COMMANDS_CSV_HEADER}\n");
     for r in runs {
@@ -202,7 +206,7 @@ pub fn commands_csv(runs: &[EvalRun]) -> String {
             let g = &rec.start;
             let _ = writeln!(
                 s,
-                "{},{},{terrain},{level},{},{p},{o},{:.4},{v},{w},{:.2},{:.2},{:.2},{:.2}",
+                "{},{},{terrain},{level},{},{p},{o},{:.4},{v},{w},{:.2},{:.2},{:.2},{:.2},{}",
                 r.controller.name(),
                 r.mass,
                 rec.id.map(|i| i.to_string()).unwrap_or_default(),
@@ -211,6 +215,10 @@ pub fn commands_csv(runs: &[EvalRun]) -> String {
                 g.turn.to_degrees(),
                 g.radius * 100.0,
                 g.height * 100.0,
+                rec.id
+                    .and_then(|i| r.needs.get(i))
+                    .map(|n| n.name())
+                    .unwrap_or_default(),
             );
         }
     }
@@ -529,7 +537,7 @@ pub fn markdown(res: &Results) -> String {
         );
     }
     course_table(&mut s, res);
-    geometry::markdown(&mut s, &res.geometry);
+    geometry::markdown(&mut s, &res.geometry, &res.needs);
     let _ = writeln!(
         s,
         "Figures: `error_distribution.png`, `error_vs_mass.png`, `error_vs_time.png` (and \

@@ -162,6 +162,87 @@ impl WholeBodyIkConfig {
     }
 }
 
+/// The bounds of the trunk displacement's six unknowns (translation, then scaled-axis
+/// rotation: roll and pitch share the tilt bound).
+fn trunk_bounds(c: &WholeBodyIkConfig) -> [(f64, f64); 6] {
+    [
+        (c.base_x[0], c.base_x[1]),
+        (c.base_y[0], c.base_y[1]),
+        (c.base_z[0], c.base_z[1]),
+        (-c.base_tilt, c.base_tilt),
+        (-c.base_tilt, c.base_tilt),
+        (-c.base_yaw, c.base_yaw),
+    ]
+}
+
+/// The balance residual: once the centre of mass `com` (plan view) strays more than
+/// `com_margin` from the support centre, how far beyond it (weighted), else zero.
+fn balance(
+    support: nalgebra::Vector2<f64>,
+    com: nalgebra::Vector2<f64>,
+    c: &WholeBodyIkConfig,
+) -> nalgebra::Vector2<f64> {
+    let off = support - com;
+    let beyond = (off.norm() - c.com_margin).max(0.0);
+    if beyond > 0.0 {
+        off * (beyond / off.norm()) * c.com_weight
+    } else {
+        nalgebra::Vector2::zeros()
+    }
+}
+
+/// The finite-difference Jacobian of `residual(d, q)` at `r` in the scaled unknowns: the
+/// trunk's six (carrying `base_weight`, so a trunk motion costs (1/w)² an equal joint
+/// motion), then `joints`. It is minus the residual's derivative; the sign cancels in the
+/// damped update.
+fn trunk_jacobian(
+    residual: &impl Fn(&[f64], &[f64]) -> DVector<f64>,
+    r: &DVector<f64>,
+    d: &[f64; 6],
+    q: &mut [f64],
+    joints: &[usize],
+    base_weight: f64,
+) -> DMatrix<f64> {
+    let h = 1e-6;
+    let mut jac = DMatrix::zeros(r.len(), 6 + joints.len());
+    for k in 0..6 {
+        let mut dd = *d;
+        dd[k] += h;
+        jac.set_column(k, &((r - residual(&dd, q)) * (base_weight / h)));
+    }
+    for (k, &i) in joints.iter().enumerate() {
+        let q0 = q[i];
+        q[i] = q0 + h;
+        let col = (r - residual(d, q)) / h;
+        q[i] = q0;
+        jac.set_column(6 + k, &col);
+    }
+    jac
+}
+
+/// How a damped step in the scaled unknowns is taken: the trunk's part at most 5 cm or
+/// 0.05 rad an iteration, each joint's at most `max_joint_step`, all within their bounds.
+struct Step<'a> {
+    bounds: &'a [(f64, f64); 6],
+    joints: &'a [usize],
+    limits: &'a [(f64, f64)],
+    base_weight: f64,
+    max_joint_step: f64,
+}
+
+impl Step<'_> {
+    fn apply(&self, du: &DVector<f64>, d: &mut [f64; 6], q: &mut [f64]) {
+        for k in 0..6 {
+            let step = (du[k] * self.base_weight).clamp(-0.05, 0.05);
+            d[k] = (d[k] + step).clamp(self.bounds[k].0, self.bounds[k].1);
+        }
+        let m = self.max_joint_step;
+        for ((k, &i), (lo, hi)) in self.joints.iter().enumerate().zip(self.limits) {
+            q[i] = (q[i] + du[6 + k].clamp(-m, m)).clamp(*lo, *hi);
+        }
+    }
+}
+
 /// The trunk displacement δ = (translation, scaled-axis rotation) as a transform.
 fn displacement(d: &[f64]) -> Isometry3<f64> {
     Isometry3::from_parts(
@@ -181,33 +262,19 @@ pub fn solve_whole_body(
 ) -> Isometry3<f64> {
     let arm: Vec<usize> = robot.group("arm").collect();
     let limits: Vec<(f64, f64)> = arm.iter().map(|&i| joint_limits(robot, i)).collect();
-    let base_lim = [
-        (c.base_x[0], c.base_x[1]),
-        (c.base_y[0], c.base_y[1]),
-        (c.base_z[0], c.base_z[1]),
-        (-c.base_tilt, c.base_tilt),
-        (-c.base_tilt, c.base_tilt),
-        (-c.base_yaw, c.base_yaw),
-    ];
+    let base_lim = trunk_bounds(c);
     // The support centre: the stance's feet (legs as given, the default stance) in plan view.
     let feet = feet_in_base(robot, &foot_frames(robot), q);
     let support = (feet.iter().sum::<Vector3<f64>>() / feet.len() as f64).xy();
     let w = c.arm.rot_weight;
-    let n = 6 + arm.len();
-    let h = 1e-6;
     let mut d = [0.0f64; 6];
     // Residual: the pose error (6 rows) and, once the centre of mass strays more than
     // `com_margin` from the support centre, how far beyond it (2 rows), else 0.
     let residual = |d: &[f64], q: &[f64]| {
         let moved = displacement(d);
         let e = error(target, &(moved * ee_in_base(robot, q)), w);
-        let off = support - (moved * Point3::from(com_in_base(robot, q))).coords.xy();
-        let beyond = (off.norm() - c.com_margin).max(0.0);
-        let ec = if beyond > 0.0 {
-            off * (beyond / off.norm()) * c.com_weight
-        } else {
-            nalgebra::Vector2::zeros()
-        };
+        let com = (moved * Point3::from(com_in_base(robot, q))).coords.xy();
+        let ec = balance(support, com, c);
         DVector::from_iterator(8, e.iter().copied().chain(ec.iter().copied()))
     };
     for _ in 0..c.arm.iterations {
@@ -219,21 +286,7 @@ pub fn solve_whole_body(
         {
             break;
         }
-        // Columns in the scaled unknowns: trunk ones carry base_weight. The residual's
-        // derivative is minus the Jacobian; the sign cancels in the update below.
-        let mut jac = DMatrix::zeros(8, n);
-        for k in 0..6 {
-            let mut dd = d;
-            dd[k] += h;
-            jac.set_column(k, &((&r - residual(&dd, q)) * (c.base_weight / h)));
-        }
-        for (k, &i) in arm.iter().enumerate() {
-            let q0 = q[i];
-            q[i] = q0 + h;
-            let col = (&r - residual(&d, q)) / h;
-            q[i] = q0;
-            jac.set_column(6 + k, &col);
-        }
+        let mut jac = trunk_jacobian(&residual, &r, &d, q, &arm, c.base_weight);
         if !com_active {
             jac.rows_mut(6, 2).fill(0.0);
         }
@@ -243,15 +296,103 @@ pub fn solve_whole_body(
             break;
         };
         let du = jt * y;
-        for k in 0..6 {
-            let step = (du[k] * c.base_weight).clamp(-0.05, 0.05);
-            d[k] = (d[k] + step).clamp(base_lim[k].0, base_lim[k].1);
-        }
-        for (k, &i) in arm.iter().enumerate() {
-            q[i] = (q[i] + du[6 + k].clamp(-0.3, 0.3)).clamp(limits[k].0, limits[k].1);
-        }
+        let step = Step {
+            bounds: &base_lim,
+            joints: &arm,
+            limits: &limits,
+            base_weight: c.base_weight,
+            max_joint_step: 0.3,
+        };
+        step.apply(&du, &mut d, q);
     }
     displacement(&d)
+}
+
+/// How much a foot's miss [m] counts against the end effector's pose error in
+/// [`solve_feet_kept`]: enough that the solve gives up reach before it drags a foot.
+const FOOT_WEIGHT: f64 = 5.0;
+
+/// Whole-body IK with the feet as constraints: a trunk displacement δ (nominal base frame,
+/// within `c`'s trunk bounds) and every joint of `q` (policy order, updated in place; the
+/// legs start at the stance whose feet are kept) with δ · ee(q) = `target` and every foot
+/// where it stands, the centre of mass held near the support centre as in
+/// [`solve_whole_body`]. Returns δ and the worst foot's miss [m]. Unlike
+/// [`solve_whole_body`] followed by [`solve_foot`], the legs' reach bounds the trunk's motion
+/// inside the solve, not after it.
+pub fn solve_feet_kept(
+    robot: &Robot,
+    target: &Isometry3<f64>,
+    q: &mut [f64],
+    c: &WholeBodyIkConfig,
+) -> (Isometry3<f64>, f64) {
+    let joints: Vec<usize> = robot.group("legs").chain(robot.group("arm")).collect();
+    let limits: Vec<(f64, f64)> = joints.iter().map(|&i| joint_limits(robot, i)).collect();
+    let base_lim = trunk_bounds(c);
+    let feet = foot_frames(robot);
+    let ee = robot
+        .model
+        .frame(robot.config.ee_link.as_deref().expect("ee_link"))
+        .expect("ee frame");
+    let stance = feet_in_base(robot, &feet, q);
+    let support = (stance.iter().sum::<Vector3<f64>>() / stance.len() as f64).xy();
+    let w = c.arm.rot_weight;
+    let rows = 6 + 3 * feet.len() + 2;
+    let n = 6 + joints.len();
+    let mut d = [0.0f64; 6];
+    // Residual: the pose error (6), each foot's miss (3 each, weighted), and the centre of
+    // mass beyond `com_margin` from the support centre (2; zero within it). One forward
+    // kinematics pass gives all three.
+    let residual = |d: &[f64], q: &[f64]| {
+        let moved = displacement(d);
+        let poses = robot.model.forward_kinematics(&robot.to_model_order(q));
+        let mut r = DVector::zeros(rows);
+        r.rows_mut(0, 6)
+            .copy_from(&error(target, &(moved * poses[ee.body] * ee.pose), w));
+        for (k, (f, p)) in feet.iter().zip(&stance).enumerate() {
+            let at = moved * Point3::from((poses[f.body] * f.pose).translation.vector);
+            r.rows_mut(6 + 3 * k, 3)
+                .copy_from(&((p - at.coords) * FOOT_WEIGHT));
+        }
+        let (mut m, mut com) = (0.0, Vector3::zeros());
+        for (b, pose) in robot.model.bodies.iter().zip(&poses) {
+            m += b.mass.mass;
+            com += (pose * Point3::from(b.mass.com)).coords * b.mass.mass;
+        }
+        let com = (moved * Point3::from(com / m)).coords.xy();
+        r.rows_mut(rows - 2, 2).copy_from(&balance(support, com, c));
+        r
+    };
+    let foot_miss = |r: &DVector<f64>| {
+        (0..feet.len())
+            .map(|k| r.rows(6 + 3 * k, 3).norm() / FOOT_WEIGHT)
+            .fold(0.0, f64::max)
+    };
+    let step = Step {
+        bounds: &base_lim,
+        joints: &joints,
+        limits: &limits,
+        base_weight: c.base_weight,
+        max_joint_step: 0.2,
+    };
+    let mut r = residual(&d, q);
+    for _ in 0..c.arm.iterations {
+        if r.rows(0, 3).norm() < c.arm.tol_pos
+            && r.rows(3, 3).norm() / w < c.arm.tol_rot
+            && foot_miss(&r) < 1e-3
+            && r.rows(rows - 2, 2).norm() == 0.0
+        {
+            break;
+        }
+        let jac = trunk_jacobian(&residual, &r, &d, q, &joints, c.base_weight);
+        let jt = jac.transpose();
+        let a = &jt * &jac + DMatrix::identity(n, n) * (c.arm.damping * c.arm.damping);
+        let Some(du) = a.lu().solve(&(&jt * &r)) else {
+            break;
+        };
+        step.apply(&du, &mut d, q);
+        r = residual(&d, q);
+    }
+    (displacement(&d), foot_miss(&r))
 }
 
 /// The whole robot's centre of mass in the base frame for joint positions `q` (policy order).

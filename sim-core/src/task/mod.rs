@@ -9,6 +9,7 @@ pub mod env;
 pub mod ik;
 pub mod keypoints;
 pub mod observation;
+pub mod reach;
 pub mod rewards;
 pub mod workspace;
 

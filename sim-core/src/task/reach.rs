@@ -1,0 +1,293 @@
+//! What a command needs of a robot that keeps its feet where they stand: the kinematic floor
+//! under any controller that does not step. For a target in the heading frame of the robot in
+//! its default stance on flat ground:
+//! - the arm alone, the trunk and legs at the stance;
+//! - the whole body with the trunk bounded by the imitation expert's small bounds, and by the
+//!   command sampler's body perturbation ([`CommandConfig`]'s `body_*`), each leg checked
+//!   after the solve for whether it reaches its foot (diagnostics: the second ignores that
+//!   the legs bound the trunk);
+//! - the whole body with the feet as constraints inside the solve
+//!   ([`ik::solve_feet_kept`]), within the sampler's bounds, started from the arm's own
+//!   solution.
+//!
+//! A command is [`Need::Arm`] if the arm alone meets it, [`Need::Trunk`] if only the
+//! feet-kept whole body does, else [`Need::Step`] (within [`MET_POS`] and [`MET_ORI_DEG`],
+//! every foot within [`FOOT_TOLERANCE`], no knee on the ground). A local solve can miss a solution that exists, so
+//! `Step` is an upper bound on the commands that need a step. Nothing is simulated: an
+//! evaluation starts each command from wherever the last one left the robot, so the class is
+//! that of the stance the command was drawn for, not of the robot's own state then.
+
+use nalgebra::{Isometry3, Point3};
+use rayon::prelude::*;
+use serde::Serialize;
+
+use super::config::CommandConfig;
+use super::ik::{self, IkConfig, WholeBodyIkConfig};
+use crate::robot::Frame;
+use crate::robot::Robot;
+
+/// A solve meets its command within this position [m] and orientation [deg] residual.
+pub const MET_POS: f64 = 0.01;
+pub const MET_ORI_DEG: f64 = 5.0;
+/// How far a foot may end from where it stands [m] for its leg to count as reaching.
+pub const FOOT_TOLERANCE: f64 = 0.01;
+/// The knee collider's radius about the knee joint and the foot sphere's radius [m]
+/// (`assets/robots/alma/alma.urdf`): a feet-kept pose whose knee joint is nearer the ground
+/// than the first would touch it, which ends an episode; the ground lies the second below the
+/// foot points.
+const KNEE_RADIUS: f64 = 0.071;
+const FOOT_RADIUS: f64 = 0.031455;
+
+/// What meeting a command takes, feet kept.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Need {
+    /// The arm alone, the trunk at its stance.
+    Arm,
+    /// The trunk moved too, every foot where it stands.
+    Trunk,
+    /// Neither: some foot would have to move.
+    Step,
+}
+
+impl Need {
+    pub const ALL: [Need; 3] = [Need::Arm, Need::Trunk, Need::Step];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Need::Arm => "arm",
+            Need::Trunk => "trunk",
+            Need::Step => "step",
+        }
+    }
+
+    pub fn title(self) -> &'static str {
+        match self {
+            Need::Arm => "the arm alone",
+            Need::Trunk => "the trunk too, feet kept",
+            Need::Step => "a step",
+        }
+    }
+}
+
+/// A solve's residual: position [m], orientation [rad], and the worst foot's miss [m] (0 for
+/// the arm alone).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Residual {
+    pub pos: f64,
+    pub ori: f64,
+    pub foot_miss: f64,
+}
+
+impl Residual {
+    pub fn meets(&self) -> bool {
+        self.pos < MET_POS && self.ori.to_degrees() < MET_ORI_DEG
+    }
+}
+
+/// One command's solves.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reach {
+    pub arm: Residual,
+    /// The expert's own (small) trunk bounds.
+    pub expert: Residual,
+    /// The sampler's bounds, the legs checked after the solve.
+    pub wide: Residual,
+    /// The sampler's bounds, the feet kept inside the solve.
+    pub kept: Residual,
+    /// In `kept`'s pose, the lowest knee collider's height above the ground [m]; below zero
+    /// the knee would touch it.
+    pub kept_knee_clearance: f64,
+}
+
+impl Reach {
+    pub fn need(&self) -> Need {
+        if self.arm.meets() {
+            Need::Arm
+        } else if self.kept.meets()
+            && self.kept.foot_miss <= FOOT_TOLERANCE
+            && self.kept_knee_clearance >= 0.0
+        {
+            Need::Trunk
+        } else {
+            Need::Step
+        }
+    }
+}
+
+/// The solver for one robot and command sampler.
+pub struct ReachSolver<'a> {
+    robot: &'a Robot,
+    q0: Vec<f64>,
+    feet: Vec<Frame>,
+    knees: Vec<Frame>,
+    chains: Vec<Vec<usize>>,
+    stance: Vec<nalgebra::Vector3<f64>>,
+    arm: IkConfig,
+    expert: WholeBodyIkConfig,
+    wide: WholeBodyIkConfig,
+}
+
+impl<'a> ReachSolver<'a> {
+    pub fn new(robot: &'a Robot, sampler: &CommandConfig) -> Self {
+        let q0 = robot.default_positions();
+        let feet = ik::foot_frames(robot);
+        let chains = feet.iter().map(|f| ik::chain_to(robot, f.body)).collect();
+        let stance = ik::feet_in_base(robot, &feet, &q0);
+        let knees = robot
+            .config
+            .knees
+            .iter()
+            .map(|l| *robot.model.frame(l).expect("validated by Robot::new"))
+            .collect();
+        let expert = WholeBodyIkConfig::default();
+        let wide = WholeBodyIkConfig {
+            base_x: sampler.body_x,
+            base_y: sampler.body_y,
+            base_z: sampler.body_z,
+            base_tilt: sampler.body_rpy[1],
+            base_yaw: sampler.body_rpy[1],
+            ..WholeBodyIkConfig::default()
+        };
+        Self {
+            robot,
+            q0,
+            feet,
+            knees,
+            chains,
+            stance,
+            arm: IkConfig {
+                iterations: 300,
+                ..IkConfig::default()
+            },
+            expert,
+            wide,
+        }
+    }
+
+    /// A whole-body solve from the arm joints `start` (the trunk at its stance).
+    fn whole_body(
+        &self,
+        target: &Isometry3<f64>,
+        wb: &WholeBodyIkConfig,
+        start: &[f64],
+    ) -> Residual {
+        let robot = self.robot;
+        let mut q = start.to_vec();
+        let delta = ik::solve_whole_body(robot, target, &mut q, wb);
+        let to_trunk = delta.inverse();
+        let mut miss: f64 = 0.0;
+        for ((f, chain), p) in self.feet.iter().zip(&self.chains).zip(&self.stance) {
+            miss = miss.max(ik::solve_foot(
+                robot,
+                chain,
+                f,
+                &(to_trunk * Point3::from(*p)).coords,
+                &mut q,
+            ));
+        }
+        let at = delta * ik::ee_in_base(robot, &q);
+        Residual {
+            pos: (target.translation.vector - at.translation.vector).norm(),
+            ori: (target.rotation * at.rotation.inverse()).angle(),
+            foot_miss: miss,
+        }
+    }
+
+    /// The solves for one target (heading frame of the default stance).
+    pub fn reach(&self, target: &Isometry3<f64>) -> Reach {
+        let mut q = self.q0.clone();
+        let (pos, ori) = ik::solve(self.robot, target, &mut q, &self.arm);
+        let arm = Residual {
+            pos,
+            ori,
+            foot_miss: 0.0,
+        };
+        // From the arm's own solution the trunk makes up only what the arm leaves.
+        let start = q;
+        let expert = self.whole_body(target, &self.expert, &start);
+        let wide = self.whole_body(target, &self.wide, &start);
+        let mut q = start;
+        let (delta, foot_miss) = ik::solve_feet_kept(self.robot, target, &mut q, &self.wide);
+        let at = delta * ik::ee_in_base(self.robot, &q);
+        let kept = Residual {
+            pos: (target.translation.vector - at.translation.vector).norm(),
+            ori: (target.rotation * at.rotation.inverse()).angle(),
+            foot_miss,
+        };
+        let ground = self
+            .stance
+            .iter()
+            .map(|p| p.z)
+            .fold(f64::INFINITY, f64::min)
+            - FOOT_RADIUS;
+        let kept_knee_clearance = ik::feet_in_base(self.robot, &self.knees, &q)
+            .iter()
+            .map(|p| (delta * Point3::from(*p)).z - ground - KNEE_RADIUS)
+            .fold(f64::INFINITY, f64::min);
+        Reach {
+            arm,
+            expert,
+            wide,
+            kept,
+            kept_knee_clearance,
+        }
+    }
+
+    /// Every target's solves, in parallel on the current rayon pool.
+    pub fn reach_all(&self, targets: &[Isometry3<f64>]) -> Vec<Reach> {
+        targets.par_iter().map(|t| self.reach(t)).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::setup::load_robot;
+
+    #[test]
+    fn a_pose_the_arm_reaches_needs_the_arm_one_past_its_reach_the_trunk_one_far_off_a_step() {
+        let robot = load_robot("builtin:alma").unwrap();
+        let solver = ReachSolver::new(&robot, &CommandConfig::default());
+        let joint = |n: &str| robot.joints.iter().position(|j| j.name == n).unwrap();
+        let (sh, el) = (joint("SH_FLE"), joint("EL_FLE"));
+
+        // The default arm bent a little: the arm alone meets it, exactly.
+        let mut q = robot.default_positions();
+        q[sh] += 0.3;
+        q[el] -= 0.4;
+        let r = solver.reach(&ik::ee_in_base(&robot, &q));
+        assert!(r.arm.pos < 1e-3, "{r:?}");
+        assert_eq!(r.need(), Need::Arm);
+
+        // The arm stretched out as far forward as it goes, then the target 6 cm further on:
+        // past the arm's reach, within the trunk's.
+        let mut q = robot.default_positions();
+        q[el] = 0.0;
+        let forward = |s: f64| {
+            let mut q = q.clone();
+            q[sh] = s;
+            ik::ee_in_base(&robot, &q).translation.x
+        };
+        q[sh] = (-30..=30)
+            .map(|k| k as f64 * 0.05)
+            .max_by(|a, b| forward(*a).total_cmp(&forward(*b)))
+            .unwrap();
+        let mut target = ik::ee_in_base(&robot, &q);
+        target.translation.x += 0.06;
+        let r = solver.reach(&target);
+        assert!(r.arm.pos > 0.03, "{r:?}");
+        assert!(
+            r.kept.meets() && r.kept.foot_miss <= FOOT_TOLERANCE,
+            "{r:?}"
+        );
+        assert!(r.kept_knee_clearance > 0.0, "{r:?}");
+        assert_eq!(r.need(), Need::Trunk);
+
+        // Two metres ahead: no stance reaches it.
+        target.translation.x += 2.0;
+        let r = solver.reach(&target);
+        assert!(r.kept.pos > 1.0, "{r:?}");
+        assert_eq!(r.need(), Need::Step);
+    }
+}
