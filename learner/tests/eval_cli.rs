@@ -212,11 +212,11 @@ fn wbc_eval_writes_every_output_deterministically() {
     // was when the command came (the zero action holds the arm where it is).
     // What each command needs is the command's, the same for every controller and payload.
     let mut free_speed = 0.0;
-    let (mut zero_rows, mut zero_gap) = (0, (0.0, 0.0));
+    let (mut zero_rows, mut zero_gap, mut zero_ends) = (0, (0.0, 0.0), 0.0);
     let mut needs: std::collections::BTreeMap<String, String> = Default::default();
     for line in csv.lines().skip(1) {
         let f: Vec<&str> = line.split(',').collect();
-        assert_eq!(f.len(), 15, "{line}");
+        assert_eq!(f.len(), 19, "{line}");
         assert!(["arm", "trunk", "step"].contains(&f[14]), "{line}");
         let first = needs.entry(f[4].to_string()).or_insert(f[14].to_string());
         assert_eq!(first, f[14], "{line}");
@@ -233,8 +233,18 @@ fn wbc_eval_writes_every_output_deterministically() {
             zero_rows += 1;
         }
         if f[5].is_empty() {
-            assert!(f[8].is_empty() && f[9].is_empty(), "{line}");
+            assert!(
+                f[8].is_empty() && f[9].is_empty() && f[15].is_empty(),
+                "{line}"
+            );
             continue;
+        }
+        let (first, last): (f64, f64) = (f[15].parse().unwrap(), f[17].parse().unwrap());
+        assert!(first >= 0.0 && last >= 0.0, "{line}");
+        if f[0] == "zero" {
+            // Standing still, the window's first and last step are where its mean is.
+            let p: f64 = f[5].parse().unwrap();
+            zero_ends += (first - p).abs() + (last - p).abs();
         }
         let (v, w): (f64, f64) = (f[8].parse().unwrap(), f[9].parse().unwrap());
         assert!(v >= 0.0 && w >= 0.0, "{line}");
@@ -252,6 +262,8 @@ fn wbc_eval_writes_every_output_deterministically() {
         gap.0 < 2.0 && gap.1 < 3.0,
         "zero action: window error vs reach {gap:?}"
     );
+    let ends = zero_ends / (2 * zero_rows) as f64;
+    assert!(ends < 1.0, "zero action: window ends vs its mean {ends} cm");
     is_png(&a.join("error_distribution.png"));
     is_png(&a.join("error_vs_mass.png"));
     is_png(&a.join("error_vs_time.png"));

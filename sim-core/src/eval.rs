@@ -919,8 +919,7 @@ mod tests {
             window: errors.map(|(pos, ori_deg)| crate::task::WindowMeans {
                 pos,
                 ori_deg,
-                trunk_lin: 0.0,
-                trunk_ang: 0.0,
+                ..Default::default()
             }),
             level: 0,
             col: 0,

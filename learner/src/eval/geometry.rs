@@ -85,6 +85,12 @@ pub struct NeedRow {
     pub summary: Summary,
     /// This class's part of the run's summed position error over completed commands.
     pub pos_error_share: f64,
+    /// The mean error [cm], [°] of its completed commands at their window's first and last
+    /// step: arriving late or settling off (NaN when none completed).
+    pub first_pos_cm: f64,
+    pub first_ori_deg: f64,
+    pub last_pos_cm: f64,
+    pub last_ori_deg: f64,
 }
 
 /// A group's summary and its part of `total`, the run's summed position error.
@@ -144,12 +150,20 @@ pub fn need_rows(runs: &[EvalRun]) -> Vec<NeedRow> {
                 .cloned()
                 .collect();
             let (summary, pos_error_share) = summarize_share(&recs, total);
+            let windows: Vec<_> = recs.iter().filter_map(|c| c.window).collect();
+            let mean = |f: fn(&sim_core::task::WindowMeans) -> f64| {
+                windows.iter().map(f).sum::<f64>() / windows.len() as f64
+            };
             v.push(NeedRow {
                 controller: r.controller,
                 mass: r.mass.to_string(),
                 need,
                 summary,
                 pos_error_share,
+                first_pos_cm: 100.0 * mean(|w| w.first_pos),
+                first_ori_deg: mean(|w| w.first_ori_deg),
+                last_pos_cm: 100.0 * mean(|w| w.last_pos),
+                last_ori_deg: mean(|w| w.last_ori_deg),
             });
         }
     }
@@ -169,10 +183,18 @@ fn bin_label((lo, hi): (f64, Option<f64>)) -> String {
 struct Group<'a> {
     label: String,
     of: Vec<Option<(&'a Summary, f64)>>,
+    /// A cell after the lead's share, where the table has that column.
+    extra: Option<String>,
 }
 
 /// A table of `groups`: the lead controller's full figures, every other controller's means.
-fn table(s: &mut String, first: &str, ctrls: &[ControllerKind], groups: &[Group]) {
+fn table(
+    s: &mut String,
+    first: &str,
+    extra: Option<&str>,
+    ctrls: &[ControllerKind],
+    groups: &[Group],
+) {
     let (lead, others) = ctrls.split_first().expect("a table has a controller");
     let mut head = vec![
         first.to_string(),
@@ -183,6 +205,7 @@ fn table(s: &mut String, first: &str, ctrls: &[ControllerKind], groups: &[Group]
         format!("within {SUCCESS_POS_CM} cm & {SUCCESS_ORI_DEG}°"),
         "share of pos error".into(),
     ];
+    head.extend(extra.map(String::from));
     head.extend(others.iter().map(|c| format!("{} pos / ori", c.title())));
     let _ = writeln!(s, "| {} |", head.join(" | "));
     let _ = writeln!(s, "|{}", "---|".repeat(head.len()));
@@ -197,6 +220,9 @@ fn table(s: &mut String, first: &str, ctrls: &[ControllerKind], groups: &[Group]
             percent(q.success),
             percent(share),
         ];
+        if extra.is_some() {
+            cells.push(g.extra.clone().unwrap_or_else(|| "—".into()));
+        }
         for o in &g.of[1..] {
             cells.push(match o {
                 Some((o, _)) => format!("{} / {}", num(o.pos_mean_cm), num(o.ori_mean_deg)),
@@ -261,9 +287,10 @@ pub fn markdown(s: &mut String, rows: &[GeometryRow], needs: &[NeedRow]) {
                                 .map(|o| (&o.summary, o.pos_error_share))
                         })
                         .collect(),
+                    extra: None,
                 })
                 .collect();
-            table(s, "bin", &ctrls, &groups);
+            table(s, "bin", None, &ctrls, &groups);
         }
         let ctrls = controllers(needs.iter().map(|r| (r.mass.as_str(), r.controller)), mass);
         if !ctrls.is_empty() {
@@ -275,20 +302,37 @@ pub fn markdown(s: &mut String, rows: &[GeometryRow], needs: &[NeedRow]) {
             let of_mass = needs.iter().filter(|r| r.mass == mass);
             let groups: Vec<Group> = Need::ALL
                 .iter()
-                .map(|&need| Group {
-                    label: need.title().into(),
-                    of: ctrls
-                        .iter()
-                        .map(|c| {
-                            of_mass
-                                .clone()
-                                .find(|o| o.controller == *c && o.need == need)
-                                .map(|o| (&o.summary, o.pos_error_share))
-                        })
-                        .collect(),
+                .map(|&need| {
+                    let of = |c: ControllerKind| {
+                        of_mass
+                            .clone()
+                            .find(|o| o.controller == c && o.need == need)
+                    };
+                    Group {
+                        label: need.title().into(),
+                        of: ctrls
+                            .iter()
+                            .map(|&c| of(c).map(|o| (&o.summary, o.pos_error_share)))
+                            .collect(),
+                        extra: of(ctrls[0]).map(|o| {
+                            format!(
+                                "{} / {} → {} / {}",
+                                num(o.first_pos_cm),
+                                num(o.first_ori_deg),
+                                num(o.last_pos_cm),
+                                num(o.last_ori_deg)
+                            )
+                        }),
+                    }
                 })
                 .collect();
-            table(s, "needs", &ctrls, &groups);
+            table(
+                s,
+                "needs",
+                Some("window's first → last step, pos [cm] / ori [°]"),
+                &ctrls,
+                &groups,
+            );
         }
     }
     let _ = writeln!(
@@ -318,8 +362,11 @@ mod tests {
             window: pos.map(|pos| WindowMeans {
                 pos,
                 ori_deg: 1.0,
-                trunk_lin: 0.0,
-                trunk_ang: 0.0,
+                first_pos: 2.0 * pos,
+                first_ori_deg: 3.0,
+                last_pos: 0.5 * pos,
+                last_ori_deg: 0.5,
+                ..Default::default()
             }),
             level: 0,
             col: 0,
@@ -438,7 +485,9 @@ mod tests {
             "{md}"
         );
         assert!(
-            md.contains("| a step | 2 | 10.00 / 10.00 | 1.00 | 1 | 0.0 % | 25.0 % |"),
+            md.contains(
+                "| a step | 2 | 10.00 / 10.00 | 1.00 | 1 | 0.0 % | 25.0 % | 20.00 / 3.00 → 5.00 / 0.50 |"
+            ),
             "{md}"
         );
     }

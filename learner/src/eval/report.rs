@@ -177,14 +177,16 @@ pub const COMMANDS_CSV_CORE: &str =
 /// The columns of `commands.csv`: [`COMMANDS_CSV_CORE`], the trunk's window speeds, where
 /// the command lay when it was drawn (`CommandStart`), and what it needs (`reach`).
 pub const COMMANDS_CSV_HEADER: &str = "controller,mass,terrain,level,command,pos_cm,ori_deg,\
-     added_mass_kg,trunk_cm_s,trunk_deg_s,reach_cm,turn_deg,radius_cm,height_cm,needs";
+     added_mass_kg,trunk_cm_s,trunk_deg_s,reach_cm,turn_deg,radius_cm,height_cm,needs,\
+     first_pos_cm,first_ori_deg,last_pos_cm,last_ori_deg";
 
 /// One row per command: controller, mass, terrain, level, command index, errors (empty when
 /// the command failed), the added mass of its episode, the trunk's mean linear and angular
 /// speed over the window (empty when the command failed), and the command's geometry when it
 /// was drawn: end effector to target distance and angle, the target's horizontal distance
 /// from the trunk and its height above the ground; then what it needs of a robot that keeps
-/// its feet (`arm`, `trunk`, `step`; empty off flat ground).
+/// its feet (`arm`, `trunk`, `step`; empty off flat ground), and the errors at the window's
+/// first and last step (empty when the command failed).
 pub fn commands_csv(runs: &[EvalRun]) -> String {
     let mut s = format!("{COMMANDS_CSV_HEADER}\n");
     for r in runs {
@@ -193,12 +195,16 @@ pub fn commands_csv(runs: &[EvalRun]) -> String {
                 Setup::Flat => ("flat".to_string(), String::new()),
                 s @ Setup::Grid { .. } => (s.kind_of(rec.col).name().into(), rec.level.to_string()),
             };
-            let [p, o, v, w] = match rec.window {
+            let [p, o, v, w, fp, fo, lp, lo] = match rec.window {
                 Some(m) => [
                     m.pos * 100.0,
                     m.ori_deg,
                     m.trunk_lin * 100.0,
                     m.trunk_ang.to_degrees(),
+                    m.first_pos * 100.0,
+                    m.first_ori_deg,
+                    m.last_pos * 100.0,
+                    m.last_ori_deg,
                 ]
                 .map(|x| format!("{x:.4}")),
                 None => Default::default(),
@@ -206,7 +212,7 @@ pub fn commands_csv(runs: &[EvalRun]) -> String {
             let g = &rec.start;
             let _ = writeln!(
                 s,
-                "{},{},{terrain},{level},{},{p},{o},{:.4},{v},{w},{:.2},{:.2},{:.2},{:.2},{}",
+                "{},{},{terrain},{level},{},{p},{o},{:.4},{v},{w},{:.2},{:.2},{:.2},{:.2},{},{fp},{fo},{lp},{lo}",
                 r.controller.name(),
                 r.mass,
                 rec.id.map(|i| i.to_string()).unwrap_or_default(),

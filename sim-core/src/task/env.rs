@@ -71,7 +71,7 @@ impl CommandRecord {
 }
 
 /// Means over a command's tracking window (the last `tracking_window` seconds of it).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct WindowMeans {
     /// End-effector position error [m].
     pub pos: f64,
@@ -82,6 +82,12 @@ pub struct WindowMeans {
     pub trunk_lin: f64,
     /// Trunk speed, angular [rad/s].
     pub trunk_ang: f64,
+    /// The errors [m], [deg] at the window's first and last step: a mean well above the last
+    /// step's is arriving late, a last step far off is settling off the target.
+    pub first_pos: f64,
+    pub first_ori_deg: f64,
+    pub last_pos: f64,
+    pub last_ori_deg: f64,
 }
 
 /// A command's geometry when it is drawn: how far the end effector must move and turn, and
@@ -107,14 +113,22 @@ struct WindowSums {
     lin_speed: f64,
     ang_speed: f64,
     steps: usize,
+    /// (pos [m], ori [deg]) at the window's first step and at its latest.
+    first: (f64, f64),
+    last: (f64, f64),
 }
 
 impl WindowSums {
     fn add(&mut self, pos_err: f64, rot_err: f64, s: &RobotState) {
+        let ori_deg = rot_err.to_degrees();
         self.pos += pos_err;
-        self.ori_deg += rot_err.to_degrees();
+        self.ori_deg += ori_deg;
         self.lin_speed += s.base_lin_vel.norm();
         self.ang_speed += s.base_ang_vel.norm();
+        if self.steps == 0 {
+            self.first = (pos_err, ori_deg);
+        }
+        self.last = (pos_err, ori_deg);
         self.steps += 1;
     }
 
@@ -126,6 +140,10 @@ impl WindowSums {
             ori_deg: self.ori_deg / n,
             trunk_lin: self.lin_speed / n,
             trunk_ang: self.ang_speed / n,
+            first_pos: self.first.0,
+            first_ori_deg: self.first.1,
+            last_pos: self.last.0,
+            last_ori_deg: self.last.1,
         })
     }
 }
