@@ -10,7 +10,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64};
 use std::sync::{Arc, Mutex};
 
 use sim_core::task::{ObsGroup, ObsLayout};
-use wbc_net::{ActorRegistry, Layout, Limits, PolicyBroadcast, RefusalCounters, ServerSecurity};
+use wbc_net::{ActorRegistry, Limits, PolicyBroadcast, RefusalCounters, ServerSecurity};
 
 pub use config::{ClusterConfig, Mode, RunConfig, DEFAULT_CONFIG};
 pub use service::{Dims, LearnerService, Shared};
@@ -142,13 +142,7 @@ impl LearnerNode {
         };
         // The check registration makes, made before anything is bound or spawned: an actor
         // with the config's env count would be refused for its chunk size.
-        let layout = Layout {
-            steps: dims.steps,
-            num_envs: config.cluster.envs_per_actor,
-            obs_dim: dims.obs_dim,
-            critic_obs_dim: dims.critic_obs_dim,
-            action_dim: dims.action_dim,
-        };
+        let layout = dims.layout(config.cluster.envs_per_actor);
         layout.check_fits(&limits).map_err(|e| {
             format!(
                 "cluster.envs_per_actor {} with ppo.num_steps_per_env {}: {e} (split the envs \

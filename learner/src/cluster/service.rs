@@ -25,6 +25,19 @@ pub struct Dims {
     pub action_dim: usize,
 }
 
+impl Dims {
+    /// The chunk layout of an actor with `num_envs` envs.
+    pub fn layout(&self, num_envs: usize) -> Layout {
+        Layout {
+            steps: self.steps,
+            num_envs,
+            obs_dim: self.obs_dim,
+            critic_obs_dim: self.critic_obs_dim,
+            action_dim: self.action_dim,
+        }
+    }
+}
+
 /// Env-side state the learner keeps per actor slot, so a restarted actor (or a restarted
 /// learner, from its checkpoint) continues the curriculum where it was.
 #[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
@@ -82,13 +95,7 @@ impl wbc_net::wbc_proto::Learner for LearnerService {
         let s = &self.shared;
         let req = req.into_inner();
         validate::validate_register(&req, &s.limits)?;
-        let layout = Layout {
-            steps: s.dims.steps,
-            num_envs: req.num_envs as usize,
-            obs_dim: s.dims.obs_dim,
-            critic_obs_dim: s.dims.critic_obs_dim,
-            action_dim: s.dims.action_dim,
-        };
+        let layout = s.dims.layout(req.num_envs as usize);
         layout.check_fits(&s.limits)?;
         let caps = req.capabilities.unwrap_or_default();
         let max_part_bytes = s.limits.negotiate_part_bytes(caps.max_part_bytes) as u64;

@@ -479,11 +479,7 @@ pub fn prepare(plan: &Plan, setup: &Setup) -> Result<Prepared, String> {
         plan.seed,
     );
     let needs = match setup {
-        Setup::Flat => ReachSolver::new(&assets.robot, &config.task.commands)
-            .reach_all(&commands)
-            .iter()
-            .map(|r| r.need())
-            .collect(),
+        Setup::Flat => ReachSolver::new(&assets.robot, &config.task.commands).need_all(&commands),
         Setup::Grid { .. } => Vec::new(),
     };
     Ok(Prepared {

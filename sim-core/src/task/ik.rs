@@ -32,11 +32,16 @@ impl Default for IkConfig {
 
 /// End-effector pose in the base frame for joint positions `q` (policy order).
 pub fn ee_in_base(robot: &Robot, q: &[f64]) -> Isometry3<f64> {
-    let ee = robot
+    let ee = ee_frame(robot);
+    robot.model.forward_kinematics(&robot.to_model_order(q))[ee.body] * ee.pose
+}
+
+/// The end-effector frame (the pose-tracking task requires one).
+fn ee_frame(robot: &Robot) -> &Frame {
+    robot
         .model
         .frame(robot.config.ee_link.as_deref().expect("ee_link"))
-        .expect("ee frame");
-    robot.model.forward_kinematics(&robot.to_model_order(q))[ee.body] * ee.pose
+        .expect("ee frame")
 }
 
 fn error(target: &Isometry3<f64>, at: &Isometry3<f64>, w: f64) -> Vector6<f64> {
@@ -267,6 +272,13 @@ pub fn solve_whole_body(
     let feet = feet_in_base(robot, &foot_frames(robot), q);
     let support = (feet.iter().sum::<Vector3<f64>>() / feet.len() as f64).xy();
     let w = c.arm.rot_weight;
+    let step = Step {
+        bounds: &base_lim,
+        joints: &arm,
+        limits: &limits,
+        base_weight: c.base_weight,
+        max_joint_step: 0.3,
+    };
     let mut d = [0.0f64; 6];
     // Residual: the pose error (6 rows) and, once the centre of mass strays more than
     // `com_margin` from the support centre, how far beyond it (2 rows), else 0.
@@ -295,15 +307,7 @@ pub fn solve_whole_body(
         let Some(y) = a.lu().solve(&r) else {
             break;
         };
-        let du = jt * y;
-        let step = Step {
-            bounds: &base_lim,
-            joints: &arm,
-            limits: &limits,
-            base_weight: c.base_weight,
-            max_joint_step: 0.3,
-        };
-        step.apply(&du, &mut d, q);
+        step.apply(&(jt * y), &mut d, q);
     }
     displacement(&d)
 }
@@ -329,10 +333,7 @@ pub fn solve_feet_kept(
     let limits: Vec<(f64, f64)> = joints.iter().map(|&i| joint_limits(robot, i)).collect();
     let base_lim = trunk_bounds(c);
     let feet = foot_frames(robot);
-    let ee = robot
-        .model
-        .frame(robot.config.ee_link.as_deref().expect("ee_link"))
-        .expect("ee frame");
+    let ee = ee_frame(robot);
     let stance = feet_in_base(robot, &feet, q);
     let support = (stance.iter().sum::<Vector3<f64>>() / stance.len() as f64).xy();
     let w = c.arm.rot_weight;
@@ -353,12 +354,7 @@ pub fn solve_feet_kept(
             r.rows_mut(6 + 3 * k, 3)
                 .copy_from(&((p - at.coords) * FOOT_WEIGHT));
         }
-        let (mut m, mut com) = (0.0, Vector3::zeros());
-        for (b, pose) in robot.model.bodies.iter().zip(&poses) {
-            m += b.mass.mass;
-            com += (pose * Point3::from(b.mass.com)).coords * b.mass.mass;
-        }
-        let com = (moved * Point3::from(com / m)).coords.xy();
+        let com = (moved * Point3::from(com_of(robot, &poses))).coords.xy();
         r.rows_mut(rows - 2, 2).copy_from(&balance(support, com, c));
         r
     };
@@ -397,9 +393,16 @@ pub fn solve_feet_kept(
 
 /// The whole robot's centre of mass in the base frame for joint positions `q` (policy order).
 pub fn com_in_base(robot: &Robot, q: &[f64]) -> Vector3<f64> {
-    let poses = robot.model.forward_kinematics(&robot.to_model_order(q));
+    com_of(
+        robot,
+        &robot.model.forward_kinematics(&robot.to_model_order(q)),
+    )
+}
+
+/// The centre of mass for the bodies' poses `poses` (base frame).
+fn com_of(robot: &Robot, poses: &[Isometry3<f64>]) -> Vector3<f64> {
     let (mut m, mut c) = (0.0, Vector3::zeros());
-    for (b, pose) in robot.model.bodies.iter().zip(&poses) {
+    for (b, pose) in robot.model.bodies.iter().zip(poses) {
         m += b.mass.mass;
         c += (pose * Point3::from(b.mass.com)).coords * b.mass.mass;
     }

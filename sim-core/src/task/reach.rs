@@ -12,10 +12,12 @@
 //!
 //! A command is [`Need::Arm`] if the arm alone meets it, [`Need::Trunk`] if only the
 //! feet-kept whole body does, else [`Need::Step`] (within [`MET_POS`] and [`MET_ORI_DEG`],
-//! every foot within [`FOOT_TOLERANCE`], no knee on the ground). A local solve can miss a solution that exists, so
-//! `Step` is an upper bound on the commands that need a step. Nothing is simulated: an
-//! evaluation starts each command from wherever the last one left the robot, so the class is
-//! that of the stance the command was drawn for, not of the robot's own state then.
+//! every foot within [`FOOT_TOLERANCE`], no knee on the ground). A local solve can miss a
+//! solution that exists, so `Step` is an upper bound on the commands that need a step.
+//! Nothing is simulated: an evaluation starts each command from wherever the last one left
+//! the robot, so the class is that of the stance the command was drawn for, not of the
+//! robot's own state then. [`ReachSolver::need`] makes only the solves the class needs;
+//! [`ReachSolver::reach`] makes them all.
 
 use nalgebra::{Isometry3, Point3};
 use rayon::prelude::*;
@@ -80,6 +82,15 @@ pub struct Residual {
 }
 
 impl Residual {
+    /// The residual of the end effector at `at` against `target` (both nominal base frame).
+    fn at(target: &Isometry3<f64>, at: &Isometry3<f64>, foot_miss: f64) -> Self {
+        Self {
+            pos: (target.translation.vector - at.translation.vector).norm(),
+            ori: (target.rotation * at.rotation.inverse()).angle(),
+            foot_miss,
+        }
+    }
+
     pub fn meets(&self) -> bool {
         self.pos < MET_POS && self.ori.to_degrees() < MET_ORI_DEG
     }
@@ -104,14 +115,18 @@ impl Reach {
     pub fn need(&self) -> Need {
         if self.arm.meets() {
             Need::Arm
-        } else if self.kept.meets()
-            && self.kept.foot_miss <= FOOT_TOLERANCE
-            && self.kept_knee_clearance >= 0.0
-        {
-            Need::Trunk
         } else {
-            Need::Step
+            kept_need(&self.kept, self.kept_knee_clearance)
         }
+    }
+}
+
+/// The class of a command the arm alone does not meet, from the feet-kept solve.
+fn kept_need(kept: &Residual, knee_clearance: f64) -> Need {
+    if kept.meets() && kept.foot_miss <= FOOT_TOLERANCE && knee_clearance >= 0.0 {
+        Need::Trunk
+    } else {
+        Need::Step
     }
 }
 
@@ -123,6 +138,8 @@ pub struct ReachSolver<'a> {
     knees: Vec<Frame>,
     chains: Vec<Vec<usize>>,
     stance: Vec<nalgebra::Vector3<f64>>,
+    /// The ground's height in the nominal base frame [m]: under the lowest foot point.
+    ground: f64,
     arm: IkConfig,
     expert: WholeBodyIkConfig,
     wide: WholeBodyIkConfig,
@@ -134,6 +151,7 @@ impl<'a> ReachSolver<'a> {
         let feet = ik::foot_frames(robot);
         let chains = feet.iter().map(|f| ik::chain_to(robot, f.body)).collect();
         let stance = ik::feet_in_base(robot, &feet, &q0);
+        let ground = stance.iter().map(|p| p.z).fold(f64::INFINITY, f64::min) - FOOT_RADIUS;
         let knees = robot
             .config
             .knees
@@ -156,6 +174,7 @@ impl<'a> ReachSolver<'a> {
             knees,
             chains,
             stance,
+            ground,
             arm: IkConfig {
                 iterations: 300,
                 ..IkConfig::default()
@@ -186,16 +205,12 @@ impl<'a> ReachSolver<'a> {
                 &mut q,
             ));
         }
-        let at = delta * ik::ee_in_base(robot, &q);
-        Residual {
-            pos: (target.translation.vector - at.translation.vector).norm(),
-            ori: (target.rotation * at.rotation.inverse()).angle(),
-            foot_miss: miss,
-        }
+        Residual::at(target, &(delta * ik::ee_in_base(robot, &q)), miss)
     }
 
-    /// The solves for one target (heading frame of the default stance).
-    pub fn reach(&self, target: &Isometry3<f64>) -> Reach {
+    /// The arm-only solve: its residual and joints (the start of the whole-body solves, so
+    /// the trunk makes up only what the arm leaves).
+    fn arm_only(&self, target: &Isometry3<f64>) -> (Residual, Vec<f64>) {
         let mut q = self.q0.clone();
         let (pos, ori) = ik::solve(self.robot, target, &mut q, &self.arm);
         let arm = Residual {
@@ -203,28 +218,38 @@ impl<'a> ReachSolver<'a> {
             ori,
             foot_miss: 0.0,
         };
-        // From the arm's own solution the trunk makes up only what the arm leaves.
-        let start = q;
-        let expert = self.whole_body(target, &self.expert, &start);
-        let wide = self.whole_body(target, &self.wide, &start);
+        (arm, q)
+    }
+
+    /// The feet-kept solve from `start`: its residual and the lowest knee's clearance [m].
+    fn feet_kept(&self, target: &Isometry3<f64>, start: Vec<f64>) -> (Residual, f64) {
         let mut q = start;
         let (delta, foot_miss) = ik::solve_feet_kept(self.robot, target, &mut q, &self.wide);
-        let at = delta * ik::ee_in_base(self.robot, &q);
-        let kept = Residual {
-            pos: (target.translation.vector - at.translation.vector).norm(),
-            ori: (target.rotation * at.rotation.inverse()).angle(),
-            foot_miss,
-        };
-        let ground = self
-            .stance
+        let kept = Residual::at(target, &(delta * ik::ee_in_base(self.robot, &q)), foot_miss);
+        // `feet_in_base` gives any frames' origins; the knee frames' are the knee joints.
+        let clearance = ik::feet_in_base(self.robot, &self.knees, &q)
             .iter()
-            .map(|p| p.z)
-            .fold(f64::INFINITY, f64::min)
-            - FOOT_RADIUS;
-        let kept_knee_clearance = ik::feet_in_base(self.robot, &self.knees, &q)
-            .iter()
-            .map(|p| (delta * Point3::from(*p)).z - ground - KNEE_RADIUS)
+            .map(|p| (delta * Point3::from(*p)).z - self.ground - KNEE_RADIUS)
             .fold(f64::INFINITY, f64::min);
+        (kept, clearance)
+    }
+
+    /// What `target` needs, with only the solves that decide it.
+    pub fn need(&self, target: &Isometry3<f64>) -> Need {
+        let (arm, start) = self.arm_only(target);
+        if arm.meets() {
+            return Need::Arm;
+        }
+        let (kept, clearance) = self.feet_kept(target, start);
+        kept_need(&kept, clearance)
+    }
+
+    /// Every solve for one target (heading frame of the default stance).
+    pub fn reach(&self, target: &Isometry3<f64>) -> Reach {
+        let (arm, start) = self.arm_only(target);
+        let expert = self.whole_body(target, &self.expert, &start);
+        let wide = self.whole_body(target, &self.wide, &start);
+        let (kept, kept_knee_clearance) = self.feet_kept(target, start);
         Reach {
             arm,
             expert,
@@ -237,6 +262,11 @@ impl<'a> ReachSolver<'a> {
     /// Every target's solves, in parallel on the current rayon pool.
     pub fn reach_all(&self, targets: &[Isometry3<f64>]) -> Vec<Reach> {
         targets.par_iter().map(|t| self.reach(t)).collect()
+    }
+
+    /// Every target's class, in parallel on the current rayon pool.
+    pub fn need_all(&self, targets: &[Isometry3<f64>]) -> Vec<Need> {
+        targets.par_iter().map(|t| self.need(t)).collect()
     }
 }
 
@@ -256,9 +286,11 @@ mod tests {
         let mut q = robot.default_positions();
         q[sh] += 0.3;
         q[el] -= 0.4;
-        let r = solver.reach(&ik::ee_in_base(&robot, &q));
+        let target = ik::ee_in_base(&robot, &q);
+        let r = solver.reach(&target);
         assert!(r.arm.pos < 1e-3, "{r:?}");
         assert_eq!(r.need(), Need::Arm);
+        assert_eq!(solver.need(&target), Need::Arm);
 
         // The arm stretched out as far forward as it goes, then the target 6 cm further on:
         // past the arm's reach, within the trunk's.
@@ -283,11 +315,13 @@ mod tests {
         );
         assert!(r.kept_knee_clearance > 0.0, "{r:?}");
         assert_eq!(r.need(), Need::Trunk);
+        assert_eq!(solver.need(&target), Need::Trunk);
 
         // Two metres ahead: no stance reaches it.
         target.translation.x += 2.0;
         let r = solver.reach(&target);
         assert!(r.kept.pos > 1.0, "{r:?}");
         assert_eq!(r.need(), Need::Step);
+        assert_eq!(solver.need(&target), Need::Step);
     }
 }
