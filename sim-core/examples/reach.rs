@@ -24,7 +24,8 @@ fn main() {
         config.workspace_cache.as_deref(),
     );
     let commands = command_set(&workspace, &config.task.commands, n, seed);
-    let rows = ReachSolver::new(&robot, &config.task.commands).reach_all(&commands);
+    let rows =
+        ReachSolver::new(std::sync::Arc::new(robot), &config.task.commands).reach_all(&commands);
     if let Some(path) = args.get(3) {
         let mut csv = String::from(
             "command,arm_pos_cm,arm_ori_deg,wb_pos_cm,wb_ori_deg,wide_pos_cm,wide_ori_deg,\

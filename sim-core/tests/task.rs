@@ -1112,3 +1112,94 @@ fn arm_correction_acts_only_near_the_command_and_closes_in() {
         "{start:?} -> {end:?}"
     );
 }
+
+/// With the `trunk_plan` term on, each command gets a trunk pose from where the feet stand:
+/// the trunk's own stance for a command the arm reaches, a trunk moved toward one it does not;
+/// a robot that stands still is paid the term fully for the first and less for the second.
+#[test]
+fn trunk_plan_keeps_the_stance_for_a_reachable_command_and_moves_it_for_a_far_one() {
+    use sim_core::task::commands::heading_frame;
+    use sim_core::task::rewards::TERM_NAMES;
+    let mut config = quiet_task();
+    config.episode_length = 1.0;
+    config.command_period = 1.0;
+    config.tracking_window = 0.5;
+    config.rewards.trunk_plan.weight = 4.0;
+    config.rewards.trunk_plan.sigma = 0.1;
+    let term = TERM_NAMES.iter().position(|n| *n == "trunk_plan").unwrap();
+    let mut env = make_env(&[TerrainKind::Flat], config.clone(), 2);
+    let s = env.sim(0).state();
+    let base = Isometry3::from_parts(s.base_pos.into(), s.base_rot);
+    let reachable = heading_frame(&base).inverse() * s.ee_pose;
+    // 6 cm past the arm stretched as far forward as it goes: past the arm, within the trunk.
+    let robot = env.shared.robot.clone();
+    let joint = |n: &str| robot.joints.iter().position(|j| j.name == n).unwrap();
+    let (sh, el) = (joint("SH_FLE"), joint("EL_FLE"));
+    let mut q = robot.default_positions();
+    q[el] = 0.0;
+    let forward = |s: f64| {
+        let mut q = q.clone();
+        q[sh] = s;
+        ik::ee_in_base(&robot, &q).translation.x
+    };
+    q[sh] = (-30..=30)
+        .map(|k| k as f64 * 0.05)
+        .max_by(|a, b| forward(*a).total_cmp(&forward(*b)))
+        .unwrap();
+    let mut far = ik::ee_in_base(&robot, &q);
+    far.translation.x += 0.06;
+    env.queue_commands(0, [(0, reachable)]);
+    env.queue_commands(1, [(1, far)]);
+    // The commands queued now start with the next episode.
+    let actions = vec![0.0f32; 2 * 18];
+    let mut ends = Vec::new();
+    for _ in 0..200 {
+        env.step(&actions);
+        ends.extend(env.drain_finished());
+        if env.command_id(0) == Some(0) && env.command_id(1) == Some(1) {
+            break;
+        }
+    }
+    assert_eq!((env.command_id(0), env.command_id(1)), (Some(0), Some(1)));
+    let plan = |i: usize| env.trunk_plan(i).expect("the term is on");
+    let trunk = |i: usize| {
+        let s = env.sim(i).state();
+        Isometry3::from_parts(s.base_pos.into(), s.base_rot)
+    };
+    let (near_pos, near_rot) = pose_error(&trunk(0), &plan(0));
+    assert!(near_pos < 0.05 && near_rot < 0.1, "{near_pos} {near_rot}");
+    let (far_pos, far_rot) = pose_error(&trunk(1), &plan(1));
+    assert!(
+        far_pos + far_rot > 0.1,
+        "the trunk should move for the far target: {far_pos} m, {far_rot} rad"
+    );
+    // Toward the target: the plan leans the trunk forward, nose down.
+    let leaned = heading_frame(&trunk(1)).inverse() * plan(1);
+    let nose = leaned.rotation * nalgebra::Vector3::x();
+    assert!(nose.z < -0.1, "{leaned:?}");
+    ends.clear();
+    for _ in 0..60 {
+        env.step(&actions);
+        ends.extend(env.drain_finished());
+        if ends.len() >= 2 {
+            break;
+        }
+    }
+    // Both episodes started together and time out together, in env order.
+    assert_eq!(ends.len(), 2);
+    assert!(ends.iter().all(|e| e.end == EpisodeEnd::TimeOut));
+    let paid = |i: usize| ends[i].reward_terms[term];
+    assert!(paid(0) > 1.2 * paid(1).max(0.0), "{} {}", paid(0), paid(1));
+    assert!(paid(0) > 0.0);
+
+    // Off (the default): no plan, and the term pays nothing.
+    config.rewards.trunk_plan.weight = 0.0;
+    let mut env = make_env(&[TerrainKind::Flat], config, 1);
+    assert!(env.trunk_plan(0).is_none());
+    let mut ends = Vec::new();
+    for _ in 0..60 {
+        env.step(&vec![0.0f32; 18]);
+        ends.extend(env.drain_finished());
+    }
+    assert!(!ends.is_empty() && ends.iter().all(|e| e.reward_terms[term] == 0.0));
+}

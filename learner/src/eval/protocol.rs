@@ -479,7 +479,9 @@ pub fn prepare(plan: &Plan, setup: &Setup) -> Result<Prepared, String> {
         plan.seed,
     );
     let needs = match setup {
-        Setup::Flat => ReachSolver::new(&assets.robot, &config.task.commands).need_all(&commands),
+        Setup::Flat => {
+            ReachSolver::new(assets.robot.clone(), &config.task.commands).need_all(&commands)
+        }
         Setup::Grid { .. } => Vec::new(),
     };
     Ok(Prepared {

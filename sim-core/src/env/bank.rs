@@ -9,7 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::physics::{PhysicsConfig, RobotSim};
+use crate::physics::{flat_tile, PhysicsConfig, RobotSim};
 use crate::robot::Robot;
 use crate::terrain::Terrain;
 
@@ -56,6 +56,20 @@ pub struct InitialStateBank {
     /// Drops tried and kept, for the log.
     pub tried: usize,
     pub kept: usize,
+}
+
+/// The joints of the robot standing on flat ground after `seconds` with its PD controllers
+/// holding the default stance: the stance as gravity leaves it. The knees carry the trunk and
+/// arm through kp-80 joints, so the trunk stands about 5 cm below the default stance's
+/// kinematics, and a plan made from the default stance would ask it to rise that much.
+pub fn standing_posture(robot: &Robot, physics: &PhysicsConfig, seconds: f64) -> Vec<f64> {
+    let pose = Isometry3::translation(0.0, 0.0, robot.config.init_height);
+    let mut sim = RobotSim::new(robot, &flat_tile(4.0), physics.clone(), pose);
+    let steps = (seconds / (physics.dt * physics.decimation as f64)).ceil() as usize;
+    for _ in 0..steps {
+        sim.step();
+    }
+    sim.state().q.clone()
 }
 
 impl InitialStateBank {

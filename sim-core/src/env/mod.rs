@@ -4,5 +4,5 @@
 mod bank;
 mod batch;
 
-pub use bank::{BankConfig, InitialState, InitialStateBank};
+pub use bank::{standing_posture, BankConfig, InitialState, InitialStateBank};
 pub use batch::{EnvBatch, EnvSlot};

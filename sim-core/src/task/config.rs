@@ -263,6 +263,12 @@ pub struct RewardConfig {
     /// the hashes of configs without it stay as they were).
     #[serde(skip_serializing_if = "Term::is_off")]
     pub base_motion: Term,
+    /// The trunk's nearness to the pose a feet-kept whole-body solve plans for the command
+    /// (`rewards::trunk_plan`), at every step. Not in the paper (weight 0 by default, and then
+    /// left out of the serialised config); on, every command costs the env the solves
+    /// (≈ 2.5 ms).
+    #[serde(skip_serializing_if = "Term::is_off")]
+    pub trunk_plan: Term,
     /// Multiply every term by the policy step (Isaac Lab / legged_gym convention), so weights
     /// are per second and returns do not depend on the control rate.
     pub scale_by_dt: bool,
@@ -284,6 +290,7 @@ impl Default for RewardConfig {
             joint_target_limits: Term::new(-1.3, 0.0),
             termination: Term::new(0.0, 0.0),
             base_motion: Term::new(0.0, 0.0),
+            trunk_plan: Term::new(0.0, 0.0),
             scale_by_dt: true,
         }
     }
@@ -435,6 +442,11 @@ impl TaskConfig {
         }
         if c.workspace_bins == 0 || c.workspace_samples < c.workspace_bins {
             return Err("task.commands.workspace_samples must be >= workspace_bins >= 1".into());
+        }
+        if self.rewards.trunk_plan.weight != 0.0 && !(self.rewards.trunk_plan.sigma > 0.0) {
+            return Err(
+                "task.rewards: trunk_plan.sigma must be > 0 when its weight is not 0".into(),
+            );
         }
         if self.rewards.tracking.sigma <= 0.0 || self.rewards.initial_leg_joints.sigma <= 0.0 {
             return Err(

@@ -17,6 +17,7 @@ use super::keypoints::{distances, keypoints, pose_error};
 use super::observation::{
     build, keypoint_error, keypoint_error_near, ObsGroup, ObsInputs, ObsLayout,
 };
+use super::reach::ReachSolver;
 use super::rewards::{self, StepMeasures, NUM_TERMS};
 use super::workspace::Workspace;
 use crate::env::InitialStateBank;
@@ -159,6 +160,8 @@ struct TaskState {
     col: usize,
     target: Isometry3<f64>,
     target_kp: [Point3<f64>; 3],
+    /// The trunk pose planned for the command (env world), when the `trunk_plan` term is on.
+    trunk_plan: Option<Isometry3<f64>>,
     best: [f64; 3],
     action: Vec<f64>,
     prev_action: Vec<f64>,
@@ -205,6 +208,9 @@ pub struct Shared {
     pub policy_layout: ObsLayout,
     pub critic_layout: ObsLayout,
     d: Derived,
+    /// Plans each command's trunk pose for the `trunk_plan` reward term; `None` while the term
+    /// is off, so the solves cost nothing then.
+    planner: Option<ReachSolver>,
 }
 
 pub struct PoseTrackingEnv {
@@ -311,6 +317,7 @@ impl PoseTrackingEnv {
                 col: i % num_cols,
                 target: Isometry3::identity(),
                 target_kp: [Point3::origin(); 3],
+                trunk_plan: None,
                 best: [f64::INFINITY; 3],
                 action: vec![0.0; nj],
                 prev_action: vec![0.0; nj],
@@ -341,6 +348,10 @@ impl PoseTrackingEnv {
             })
             .collect();
         let (po, co) = (policy_layout.dim(), critic_layout.dim());
+        let planner = (config.rewards.trunk_plan.weight != 0.0).then(|| {
+            let stance = crate::env::standing_posture(&robot, &physics, 2.0);
+            ReachSolver::with_stance(robot.clone(), &config.commands, stance)
+        });
         let mut env = Self {
             shared: Shared {
                 robot,
@@ -351,6 +362,7 @@ impl PoseTrackingEnv {
                 policy_layout,
                 critic_layout,
                 d,
+                planner,
             },
             sims,
             rngs,
@@ -579,6 +591,12 @@ impl PoseTrackingEnv {
         self.tasks[i].queue.extend(commands);
     }
 
+    /// The trunk pose (env world) planned for env `i`'s command; `None` while the
+    /// `trunk_plan` term is off.
+    pub fn trunk_plan(&self, i: usize) -> Option<Isometry3<f64>> {
+        self.tasks[i].trunk_plan
+    }
+
     /// Commands still queued for env `i`.
     pub fn queued(&self, i: usize) -> usize {
         self.tasks[i].queue.len()
@@ -634,6 +652,12 @@ fn new_command(ctx: &Ctx, sim: &RobotSim, task: &mut TaskState, rng: &mut ChaCha
         radius: (target.translation.vector - s.base_pos).xy().norm(),
         height: target.translation.z - ground(target.translation.x, target.translation.y),
     };
+    // The plan is made from where the feet stand now, so it holds on any terrain and after a
+    // step; it is a world pose, as the target is, and so stays valid while the feet do.
+    task.trunk_plan = ctx.planner.as_ref().map(|p| {
+        let stance = p.stance_frame(&base, &s.q);
+        stance * p.plan(&(stance.inverse() * target)).1
+    });
     task.target = target;
     task.target_kp = keypoints(&target, ctx.d.side);
     task.best = distances(&keypoints(&ee, ctx.d.side), &task.target_kp);
@@ -821,6 +845,10 @@ fn step_env(
         base_lin_vel: s.base_lin_vel,
         base_ang_vel: s.base_ang_vel,
         terminated: matches!(end, Some(e) if e != EpisodeEnd::TimeOut),
+        trunk_plan_err: task.trunk_plan.map(|plan| {
+            let base = Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
+            pose_error(&base, &plan)
+        }),
     };
     let total = rewards::compute(
         &c.rewards,

@@ -18,8 +18,15 @@
 //! the robot, so the class is that of the stance the command was drawn for, not of the
 //! robot's own state then. [`ReachSolver::need`] makes only the solves the class needs;
 //! [`ReachSolver::reach`] makes them all.
+//!
+//! [`ReachSolver::plan`] turns the same solves into a trunk pose for a robot standing anywhere:
+//! the feet-kept solve's trunk, placed in the world through the frame in which the robot's
+//! actual feet stand as the default stance's do ([`ReachSolver::stance_frame`]). The training
+//! reward's `trunk_plan` term pays the trunk for being there (`rewards::trunk_plan`).
 
-use nalgebra::{Isometry3, Point3};
+use std::sync::Arc;
+
+use nalgebra::{Isometry3, Point3, Vector3};
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -131,13 +138,13 @@ fn kept_need(kept: &Residual, knee_clearance: f64) -> Need {
 }
 
 /// The solver for one robot and command sampler.
-pub struct ReachSolver<'a> {
-    robot: &'a Robot,
+pub struct ReachSolver {
+    robot: Arc<Robot>,
     q0: Vec<f64>,
     feet: Vec<Frame>,
     knees: Vec<Frame>,
     chains: Vec<Vec<usize>>,
-    stance: Vec<nalgebra::Vector3<f64>>,
+    stance: Vec<Vector3<f64>>,
     /// The ground's height in the nominal base frame [m]: under the lowest foot point.
     ground: f64,
     arm: IkConfig,
@@ -145,12 +152,19 @@ pub struct ReachSolver<'a> {
     wide: WholeBodyIkConfig,
 }
 
-impl<'a> ReachSolver<'a> {
-    pub fn new(robot: &'a Robot, sampler: &CommandConfig) -> Self {
+impl ReachSolver {
+    /// The solver for the default stance's kinematics (the evaluation's classes).
+    pub fn new(robot: Arc<Robot>, sampler: &CommandConfig) -> Self {
         let q0 = robot.default_positions();
-        let feet = ik::foot_frames(robot);
-        let chains = feet.iter().map(|f| ik::chain_to(robot, f.body)).collect();
-        let stance = ik::feet_in_base(robot, &feet, &q0);
+        Self::with_stance(robot, sampler, q0)
+    }
+
+    /// The solver for the stance `q0` (policy order; e.g. `env::standing_posture`, the stance
+    /// as gravity leaves it): its feet are the ones kept and its trunk the nominal base frame.
+    pub fn with_stance(robot: Arc<Robot>, sampler: &CommandConfig, q0: Vec<f64>) -> Self {
+        let feet = ik::foot_frames(&robot);
+        let chains = feet.iter().map(|f| ik::chain_to(&robot, f.body)).collect();
+        let stance = ik::feet_in_base(&robot, &feet, &q0);
         let ground = stance.iter().map(|p| p.z).fold(f64::INFINITY, f64::min) - FOOT_RADIUS;
         let knees = robot
             .config
@@ -191,7 +205,7 @@ impl<'a> ReachSolver<'a> {
         wb: &WholeBodyIkConfig,
         start: &[f64],
     ) -> Residual {
-        let robot = self.robot;
+        let robot = &*self.robot;
         let mut q = start.to_vec();
         let delta = ik::solve_whole_body(robot, target, &mut q, wb);
         let to_trunk = delta.inverse();
@@ -212,7 +226,7 @@ impl<'a> ReachSolver<'a> {
     /// the trunk makes up only what the arm leaves).
     fn arm_only(&self, target: &Isometry3<f64>) -> (Residual, Vec<f64>) {
         let mut q = self.q0.clone();
-        let (pos, ori) = ik::solve(self.robot, target, &mut q, &self.arm);
+        let (pos, ori) = ik::solve(&self.robot, target, &mut q, &self.arm);
         let arm = Residual {
             pos,
             ori,
@@ -221,27 +235,53 @@ impl<'a> ReachSolver<'a> {
         (arm, q)
     }
 
-    /// The feet-kept solve from `start`: its residual and the lowest knee's clearance [m].
-    fn feet_kept(&self, target: &Isometry3<f64>, start: Vec<f64>) -> (Residual, f64) {
+    /// The feet-kept solve from `start`: its residual, the lowest knee's clearance [m] and
+    /// the trunk's displacement δ from its stance.
+    fn feet_kept(
+        &self,
+        target: &Isometry3<f64>,
+        start: Vec<f64>,
+    ) -> (Residual, f64, Isometry3<f64>) {
+        let robot = &*self.robot;
         let mut q = start;
-        let (delta, foot_miss) = ik::solve_feet_kept(self.robot, target, &mut q, &self.wide);
-        let kept = Residual::at(target, &(delta * ik::ee_in_base(self.robot, &q)), foot_miss);
+        let (delta, foot_miss) = ik::solve_feet_kept(robot, target, &mut q, &self.wide);
+        let kept = Residual::at(target, &(delta * ik::ee_in_base(robot, &q)), foot_miss);
         // `feet_in_base` gives any frames' origins; the knee frames' are the knee joints.
-        let clearance = ik::feet_in_base(self.robot, &self.knees, &q)
+        let clearance = ik::feet_in_base(robot, &self.knees, &q)
             .iter()
             .map(|p| (delta * Point3::from(*p)).z - self.ground - KNEE_RADIUS)
             .fold(f64::INFINITY, f64::min);
-        (kept, clearance)
+        (kept, clearance, delta)
+    }
+
+    /// The pose of the nominal base frame (the frame the solves take targets in) for a robot
+    /// whose trunk is at `base` with joints `q` (policy order): where the trunk would stand if
+    /// its feet, where they are, stood as the stance's do, with its roll and pitch
+    /// dropped as the command sampler's heading frame drops them.
+    pub fn stance_frame(&self, base: &Isometry3<f64>, q: &[f64]) -> Isometry3<f64> {
+        let feet: Vec<Vector3<f64>> = ik::feet_in_base(&self.robot, &self.feet, q)
+            .iter()
+            .map(|p| (base * Point3::from(*p)).coords)
+            .collect();
+        super::commands::heading_frame(&ik::fit_rigid(&self.stance, &feet))
+    }
+
+    /// What `target` (nominal base frame) needs and the trunk pose that meets it, as the
+    /// displacement of the trunk from its stance: the identity where the arm alone meets it,
+    /// else the feet-kept solve's trunk (for a *step* command, the best it found: the trunk
+    /// leaning as far toward the target as the feet allow).
+    pub fn plan(&self, target: &Isometry3<f64>) -> (Need, Isometry3<f64>) {
+        let (arm, start) = self.arm_only(target);
+        if arm.meets() {
+            return (Need::Arm, Isometry3::identity());
+        }
+        let (kept, clearance, delta) = self.feet_kept(target, start);
+        (kept_need(&kept, clearance), delta)
     }
 
     /// What `target` needs, with only the solves that decide it.
     pub fn need(&self, target: &Isometry3<f64>) -> Need {
-        let (arm, start) = self.arm_only(target);
-        if arm.meets() {
-            return Need::Arm;
-        }
-        let (kept, clearance) = self.feet_kept(target, start);
-        kept_need(&kept, clearance)
+        self.plan(target).0
     }
 
     /// Every solve for one target (heading frame of the default stance).
@@ -249,7 +289,7 @@ impl<'a> ReachSolver<'a> {
         let (arm, start) = self.arm_only(target);
         let expert = self.whole_body(target, &self.expert, &start);
         let wide = self.whole_body(target, &self.wide, &start);
-        let (kept, kept_knee_clearance) = self.feet_kept(target, start);
+        let (kept, kept_knee_clearance, _) = self.feet_kept(target, start);
         Reach {
             arm,
             expert,
@@ -277,8 +317,8 @@ mod tests {
 
     #[test]
     fn a_pose_the_arm_reaches_needs_the_arm_one_past_its_reach_the_trunk_one_far_off_a_step() {
-        let robot = load_robot("builtin:alma").unwrap();
-        let solver = ReachSolver::new(&robot, &CommandConfig::default());
+        let robot = Arc::new(load_robot("builtin:alma").unwrap());
+        let solver = ReachSolver::new(robot.clone(), &CommandConfig::default());
         let joint = |n: &str| robot.joints.iter().position(|j| j.name == n).unwrap();
         let (sh, el) = (joint("SH_FLE"), joint("EL_FLE"));
 
@@ -323,5 +363,72 @@ mod tests {
         assert!(r.kept.pos > 1.0, "{r:?}");
         assert_eq!(r.need(), Need::Step);
         assert_eq!(solver.need(&target), Need::Step);
+    }
+
+    #[test]
+    fn the_stance_frame_is_the_trunk_of_a_default_stance_and_a_plan_meets_its_target() {
+        let robot = Arc::new(load_robot("builtin:alma").unwrap());
+        let solver = ReachSolver::new(robot.clone(), &CommandConfig::default());
+        let q0 = robot.default_positions();
+        let at = Isometry3::from_parts(
+            nalgebra::Translation3::new(1.0, -2.0, 0.3),
+            nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.0, 0.8),
+        );
+        let frame = solver.stance_frame(&at, &q0);
+        assert!((frame.translation.vector - at.translation.vector).norm() < 1e-9);
+        assert!(frame.rotation.angle_to(&at.rotation) < 1e-9);
+        // The trunk tilted and lowered with the feet where they were: the frame stays with the
+        // feet, level, at the heading they give.
+        let joint = |n: &str| robot.joints.iter().position(|j| j.name == n).unwrap();
+        let mut q = q0.clone();
+        let mut dq = q.clone();
+        let delta = Isometry3::from_parts(
+            nalgebra::Translation3::new(0.03, 0.0, -0.05),
+            nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.1, 0.0),
+        );
+        let to_trunk = delta.inverse();
+        for (f, chain) in solver.feet.iter().zip(&solver.chains) {
+            let p = ik::feet_in_base(&robot, std::slice::from_ref(f), &q0)[0];
+            ik::solve_foot(
+                &robot,
+                chain,
+                f,
+                &(to_trunk * Point3::from(p)).coords,
+                &mut dq,
+            );
+        }
+        q.copy_from_slice(&dq);
+        let moved = solver.stance_frame(&(at * delta), &q);
+        assert!(
+            (moved.translation.vector - at.translation.vector).norm() < 2e-3,
+            "{moved:?}"
+        );
+        assert!(moved.rotation.angle_to(&at.rotation) < 1e-3);
+
+        // A target 6 cm past the arm stretched forward: the planned trunk carries the arm there.
+        let (sh, el) = (joint("SH_FLE"), joint("EL_FLE"));
+        let mut q = q0.clone();
+        q[el] = 0.0;
+        let forward = |s: f64| {
+            let mut q = q.clone();
+            q[sh] = s;
+            ik::ee_in_base(&robot, &q).translation.x
+        };
+        q[sh] = (-30..=30)
+            .map(|k| k as f64 * 0.05)
+            .max_by(|a, b| forward(*a).total_cmp(&forward(*b)))
+            .unwrap();
+        let mut target = ik::ee_in_base(&robot, &q);
+        target.translation.x += 0.06;
+        let (need, delta) = solver.plan(&target);
+        assert_eq!(need, Need::Trunk);
+        // Mostly by pitching the trunk forward, nose down: the arm's mount is high above it.
+        assert!(
+            delta.translation.vector.norm() + delta.rotation.angle() > 0.1,
+            "{delta:?}"
+        );
+        assert!((delta.rotation * Vector3::x()).z < -0.1, "{delta:?}");
+        let (need, delta) = solver.plan(&ik::ee_in_base(&robot, &q0));
+        assert_eq!((need, delta), (Need::Arm, Isometry3::identity()));
     }
 }

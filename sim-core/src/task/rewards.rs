@@ -6,7 +6,7 @@ use nalgebra::Vector3;
 use super::config::{RewardConfig, TrackingKernel};
 
 /// The terms in logging order.
-pub const TERM_NAMES: [&str; 11] = [
+pub const TERM_NAMES: [&str; 12] = [
     "tracking",
     "progress",
     "keypoint_distance",
@@ -18,6 +18,7 @@ pub const TERM_NAMES: [&str; 11] = [
     "joint_target_limits",
     "termination",
     "base_motion",
+    "trunk_plan",
 ];
 pub const NUM_TERMS: usize = TERM_NAMES.len();
 
@@ -97,6 +98,20 @@ pub fn base_motion(active: bool, lin_vel: &Vector3<f64>, ang_vel: &Vector3<f64>)
     }
 }
 
+/// How near the trunk is to the pose planned for the command: exp(−(Δpos + Δrot)/σ), with
+/// Δpos [m] and Δrot [rad] the trunk's distance from the feet-kept whole-body solve's trunk
+/// (`reach::ReachSolver::plan`), 0 without a plan. Not in the paper (weight 0 by default).
+/// The shipped policy settles 9.7 cm / 18.9° off the commands that need the trunk moved, and
+/// no controller here reaches them to imitate (docs/RESULTS.md, session 28); the tracking
+/// kernel says only how far the hand is, this says where the trunk should go for it.
+/// A width of 0 (the term off; the config refuses it with a weight) pays 0, not 0/0.
+pub fn trunk_plan(error: Option<(f64, f64)>, sigma: f64) -> f64 {
+    match error {
+        Some((pos, rot)) if sigma > 0.0 => (-(pos + rot) / sigma).exp(),
+        _ => 0.0,
+    }
+}
+
 /// L1 distance of joint targets beyond their limits.
 pub fn target_limit_violation(targets: &[f64], limits: &[(f64, f64)]) -> f64 {
     targets
@@ -127,6 +142,9 @@ pub struct StepMeasures<'a> {
     pub base_ang_vel: Vector3<f64>,
     /// The step ended the episode in failure (knee/base contact), not by time-out.
     pub terminated: bool,
+    /// The trunk's position [m] and orientation [rad] error from the command's planned trunk
+    /// pose; `None` when the env plans none (the `trunk_plan` term off).
+    pub trunk_plan_err: Option<(f64, f64)>,
 }
 
 /// Weighted terms (already multiplied by dt when `scale_by_dt`) into `out`; returns the total.
@@ -161,6 +179,7 @@ pub fn compute(
         target_limit_violation(m.targets, m.limits),
         m.terminated as u8 as f64,
         base_motion(m.tracking_active, &m.base_lin_vel, &m.base_ang_vel),
+        trunk_plan(m.trunk_plan_err, c.trunk_plan.sigma),
     ];
     let weights = [
         c.tracking.weight,
@@ -174,6 +193,7 @@ pub fn compute(
         c.joint_target_limits.weight,
         c.termination.weight,
         c.base_motion.weight,
+        c.trunk_plan.weight,
     ];
     let scale = if c.scale_by_dt { dt } else { 1.0 };
     let mut total = 0.0;
@@ -251,6 +271,7 @@ mod tests {
             base_lin_vel: Vector3::zeros(),
             base_ang_vel: Vector3::zeros(),
             terminated: false,
+            trunk_plan_err: None,
         }
     }
 
@@ -380,5 +401,44 @@ mod tests {
             &mut out,
         );
         assert_eq!(out[10], 0.0, "off by default (the paper has no such term)");
+    }
+
+    #[test]
+    fn trunk_plan_pays_a_rate_that_falls_with_the_trunk_error_and_nothing_without_a_plan() {
+        let c = RewardConfig {
+            trunk_plan: crate::task::config::Term {
+                weight: 4.0,
+                sigma: 0.1,
+            },
+            ..RewardConfig::default()
+        };
+        let mut out = [0.0; NUM_TERMS];
+        let mut paid = |err| {
+            let m = StepMeasures {
+                trunk_plan_err: err,
+                ..at_rest(&[0.0; 4], &[0.0; 18])
+            };
+            compute(&c, &m, &mut [f64::INFINITY; 3], 2.0, 0.02, &mut out);
+            out[11]
+        };
+        assert!((paid(Some((0.0, 0.0))) - 4.0 * 0.02).abs() < 1e-12);
+        // 5 cm and 0.05 rad off: one σ.
+        let off = paid(Some((0.05, 0.05)));
+        assert!((off - 4.0 * 0.02 * (-1f64).exp()).abs() < 1e-12, "{off}");
+        assert!(paid(Some((0.1, 0.05))) < off);
+        assert!(paid(Some((0.05, 0.1))) < off);
+        assert_eq!(paid(None), 0.0);
+        compute(
+            &RewardConfig::default(),
+            &StepMeasures {
+                trunk_plan_err: Some((0.0, 0.0)),
+                ..at_rest(&[0.0; 4], &[0.0; 18])
+            },
+            &mut [f64::INFINITY; 3],
+            2.0,
+            0.02,
+            &mut out,
+        );
+        assert_eq!(out[11], 0.0, "off by default (the paper has no such term)");
     }
 }
