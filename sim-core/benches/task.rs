@@ -1,6 +1,8 @@
 //! Env steps per second (policy steps, decimation 4 included) for the full pose-tracking task
 //! on the curriculum terrain mix, against the bare physics of the same robots on the same
-//! tiles, so the task logic's share is measured in the same run. Prints JSON lines.
+//! tiles, so the task logic's share is measured in the same run; and what the `trunk_plan`
+//! reward term's solves cost a command, against the env steps a command lasts. Prints JSON
+//! lines.
 //!
 //! `cargo bench -p sim-core --bench task [-- --quick]`
 
@@ -8,7 +10,9 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 
-use sim_core::env::{BankConfig, EnvBatch, InitialStateBank};
+use sim_core::env::{standing_posture, BankConfig, EnvBatch, InitialStateBank};
+use sim_core::eval::command_set;
+use sim_core::task::reach::ReachSolver;
 use sim_core::physics::{PhysicsConfig, StepReport};
 use sim_core::robot::Robot;
 use sim_core::task::{PoseTrackingEnv, TaskConfig, Workspace};
@@ -46,6 +50,7 @@ fn main() {
     let ws_s = t.elapsed().as_secs_f64();
     println!("{{\"bench\":\"task_setup\",\"tiles\":{},\"bank_s\":{bank_s:.2},\"workspace_samples\":{},\"workspace_s\":{ws_s:.2}}}", tiles.len(), ws.len());
 
+    let mut one_thread_step_us = 0.0;
     for threads in [1usize, 2] {
         let envs = 8 * threads;
         let pool = rayon::ThreadPoolBuilder::new()
@@ -98,6 +103,9 @@ fn main() {
             (task_us, t.elapsed().as_secs_f64() * 1e6)
         });
         let env_steps = (steps * envs) as f64;
+        if threads == 1 {
+            one_thread_step_us = task_us / env_steps;
+        }
         println!(
             "{{\"bench\":\"pose_tracking_env\",\"threads\":{threads},\"envs\":{envs},\"env_steps_per_s\":{:.0},\"per_core\":{:.0},\"physics_only_env_steps_per_s\":{:.0},\"task_overhead_fraction\":{:.3}}}",
             env_steps / (task_us * 1e-6),
@@ -106,4 +114,24 @@ fn main() {
             (task_us - phys_us) / phys_us
         );
     }
+
+    // The trunk plan: one solve per command, on one thread; a command lasts
+    // command_period / control_dt env steps.
+    let solver = ReachSolver::with_stance(
+        robot.clone(),
+        &task.commands,
+        standing_posture(&robot, &physics, 2.0),
+    );
+    let commands = command_set(&ws, &task.commands, if quick { 100 } else { 400 }, 5);
+    let t = Instant::now();
+    for c in &commands {
+        std::hint::black_box(solver.plan(c));
+    }
+    let plan_us = t.elapsed().as_secs_f64() * 1e6 / commands.len() as f64;
+    let command_steps = task.command_period / (physics.dt * physics.decimation as f64);
+    println!(
+        "{{\"bench\":\"trunk_plan\",\"commands\":{},\"us_per_command\":{plan_us:.0},\"env_step_us\":{one_thread_step_us:.0},\"env_steps_per_command\":{command_steps:.0},\"overhead_fraction\":{:.3}}}",
+        commands.len(),
+        plan_us / (one_thread_step_us * command_steps)
+    );
 }

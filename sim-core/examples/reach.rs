@@ -5,6 +5,8 @@
 //! command sampler's body perturbation (the legs checked after the solve), and with those
 //! bounds and every foot kept where it stands inside the solve. Control plays no part: the
 //! last is the floor under any controller that does not step.
+//! With `WBC_REACH_STANDING=1` the stance is the one gravity leaves (`env::standing_posture`,
+//! the trunk about 5 cm lower), the stance the `trunk_plan` reward term plans from.
 //! `cargo run --release -p sim-core --example reach -- [N] [seed] [per-command.csv]`
 
 use sim_core::eval::command_set;
@@ -24,8 +26,15 @@ fn main() {
         config.workspace_cache.as_deref(),
     );
     let commands = command_set(&workspace, &config.task.commands, n, seed);
-    let rows =
-        ReachSolver::new(std::sync::Arc::new(robot), &config.task.commands).reach_all(&commands);
+    let robot = std::sync::Arc::new(robot);
+    let solver = if std::env::var("WBC_REACH_STANDING").is_ok_and(|v| v == "1") {
+        let physics = sim_core::physics::PhysicsConfig::default();
+        let stance = sim_core::env::standing_posture(&robot, &physics, 2.0);
+        ReachSolver::with_stance(robot, &config.task.commands, stance)
+    } else {
+        ReachSolver::new(robot, &config.task.commands)
+    };
+    let rows = solver.reach_all(&commands);
     if let Some(path) = args.get(3) {
         let mut csv = String::from(
             "command,arm_pos_cm,arm_ori_deg,wb_pos_cm,wb_ori_deg,wide_pos_cm,wide_ori_deg,\
