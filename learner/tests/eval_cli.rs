@@ -216,7 +216,11 @@ fn wbc_eval_writes_every_output_deterministically() {
     let mut needs: std::collections::BTreeMap<String, String> = Default::default();
     for line in csv.lines().skip(1) {
         let f: Vec<&str> = line.split(',').collect();
-        assert_eq!(f.len(), 19, "{line}");
+        assert_eq!(f.len(), 21, "{line}");
+        assert!(
+            f[19].is_empty() && f[20].is_empty(),
+            "no trunk plan without the trunk_plan term: {line}"
+        );
         assert!(["arm", "trunk", "step"].contains(&f[14]), "{line}");
         let first = needs.entry(f[4].to_string()).or_insert(f[14].to_string());
         assert_eq!(first, f[14], "{line}");

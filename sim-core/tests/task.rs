@@ -1189,6 +1189,14 @@ fn trunk_plan_keeps_the_stance_for_a_reachable_command_and_moves_it_for_a_far_on
     assert_eq!(ends.len(), 2);
     assert!(ends.iter().all(|e| e.end == EpisodeEnd::TimeOut));
     let paid = |i: usize| ends[i].reward_terms[term];
+    // The window records where the trunk ended from its plan.
+    let records = env.drain_command_records();
+    let last = |id: usize| {
+        let r = records.iter().find(|r| r.id == Some(id)).unwrap();
+        r.window.unwrap().trunk_plan_last.expect("planned")
+    };
+    assert!(last(0).0 < 0.05 && last(0).1 < 6.0, "{:?}", last(0));
+    assert!(last(1).0 + last(1).1.to_radians() > 0.1, "{:?}", last(1));
     assert!(paid(0) > 1.2 * paid(1).max(0.0), "{} {}", paid(0), paid(1));
     assert!(paid(0) > 0.0);
 

@@ -178,7 +178,7 @@ pub const COMMANDS_CSV_CORE: &str =
 /// the command lay when it was drawn (`CommandStart`), and what it needs (`reach`).
 pub const COMMANDS_CSV_HEADER: &str = "controller,mass,terrain,level,command,pos_cm,ori_deg,\
      added_mass_kg,trunk_cm_s,trunk_deg_s,reach_cm,turn_deg,radius_cm,height_cm,needs,\
-     first_pos_cm,first_ori_deg,last_pos_cm,last_ori_deg";
+     first_pos_cm,first_ori_deg,last_pos_cm,last_ori_deg,trunk_plan_cm,trunk_plan_deg";
 
 /// One row per command: controller, mass, terrain, level, command index, errors (empty when
 /// the command failed), the added mass of its episode, the trunk's mean linear and angular
@@ -186,7 +186,9 @@ pub const COMMANDS_CSV_HEADER: &str = "controller,mass,terrain,level,command,pos
 /// was drawn: end effector to target distance and angle, the target's horizontal distance
 /// from the trunk and its height above the ground; then what it needs of a robot that keeps
 /// its feet (`arm`, `trunk`, `step`; empty off flat ground), and the errors at the window's
-/// first and last step (empty when the command failed).
+/// first and last step (empty when the command failed), and the trunk's distance from the
+/// command's planned trunk pose at the window's last step (empty when the run's config plans
+/// none: its `trunk_plan` reward term off).
 pub fn commands_csv(runs: &[EvalRun]) -> String {
     let mut s = format!("{COMMANDS_CSV_HEADER}\n");
     for r in runs {
@@ -209,10 +211,14 @@ pub fn commands_csv(runs: &[EvalRun]) -> String {
                 .map(|x| format!("{x:.4}")),
                 None => Default::default(),
             };
+            let [tp, tr] = match rec.window.and_then(|m| m.trunk_plan_last) {
+                Some((p, r)) => [format!("{:.4}", p * 100.0), format!("{r:.4}")],
+                None => Default::default(),
+            };
             let g = &rec.start;
             let _ = writeln!(
                 s,
-                "{},{},{terrain},{level},{},{p},{o},{:.4},{v},{w},{:.2},{:.2},{:.2},{:.2},{},{fp},{fo},{lp},{lo}",
+                "{},{},{terrain},{level},{},{p},{o},{:.4},{v},{w},{:.2},{:.2},{:.2},{:.2},{},{fp},{fo},{lp},{lo},{tp},{tr}",
                 r.controller.name(),
                 r.mass,
                 rec.id.map(|i| i.to_string()).unwrap_or_default(),

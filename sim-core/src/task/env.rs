@@ -89,6 +89,9 @@ pub struct WindowMeans {
     pub first_ori_deg: f64,
     pub last_pos: f64,
     pub last_ori_deg: f64,
+    /// The trunk's distance from the command's planned trunk pose at the window's last step,
+    /// position [m] and orientation [deg]; `None` when the env plans none (`trunk_plan` off).
+    pub trunk_plan_last: Option<(f64, f64)>,
 }
 
 /// A command's geometry when it is drawn: how far the end effector must move and turn, and
@@ -117,10 +120,11 @@ struct WindowSums {
     /// (pos [m], ori [deg]) at the window's first step and at its latest.
     first: (f64, f64),
     last: (f64, f64),
+    plan_last: Option<(f64, f64)>,
 }
 
 impl WindowSums {
-    fn add(&mut self, pos_err: f64, rot_err: f64, s: &RobotState) {
+    fn add(&mut self, pos_err: f64, rot_err: f64, s: &RobotState, plan: Option<(f64, f64)>) {
         let ori_deg = rot_err.to_degrees();
         self.pos += pos_err;
         self.ori_deg += ori_deg;
@@ -130,6 +134,7 @@ impl WindowSums {
             self.first = (pos_err, ori_deg);
         }
         self.last = (pos_err, ori_deg);
+        self.plan_last = plan.map(|(p, r)| (p, r.to_degrees()));
         self.steps += 1;
     }
 
@@ -145,6 +150,7 @@ impl WindowSums {
             first_ori_deg: self.first.1,
             last_pos: self.last.0,
             last_ori_deg: self.last.1,
+            trunk_plan_last: self.plan_last,
         })
     }
 }
@@ -823,8 +829,12 @@ fn step_env(
     let (pos_err, rot_err) = pose_error(&ee, &task.target);
     let in_command = (task.step - 1) % d.command_steps + 1; // 1..=command_steps
     let active = in_command > d.command_steps.saturating_sub(d.window_steps);
+    let trunk_plan_err = task.trunk_plan.map(|plan| {
+        let base = Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
+        pose_error(&base, &plan)
+    });
     if active {
-        task.window.add(pos_err, rot_err, s);
+        task.window.add(pos_err, rot_err, s, trunk_plan_err);
     }
     let mut terms = [0.0; NUM_TERMS];
     let m = StepMeasures {
@@ -845,10 +855,7 @@ fn step_env(
         base_lin_vel: s.base_lin_vel,
         base_ang_vel: s.base_ang_vel,
         terminated: matches!(end, Some(e) if e != EpisodeEnd::TimeOut),
-        trunk_plan_err: task.trunk_plan.map(|plan| {
-            let base = Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
-            pose_error(&base, &plan)
-        }),
+        trunk_plan_err,
     };
     let total = rewards::compute(
         &c.rewards,
