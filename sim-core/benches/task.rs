@@ -12,9 +12,9 @@ use std::time::Instant;
 
 use sim_core::env::{standing_posture, BankConfig, EnvBatch, InitialStateBank};
 use sim_core::eval::command_set;
-use sim_core::task::reach::ReachSolver;
 use sim_core::physics::{PhysicsConfig, StepReport};
 use sim_core::robot::Robot;
+use sim_core::task::reach::ReachSolver;
 use sim_core::task::{PoseTrackingEnv, TaskConfig, Workspace};
 use sim_core::terrain::{Terrain, TerrainConfig};
 

@@ -1132,22 +1132,7 @@ fn trunk_plan_keeps_the_stance_for_a_reachable_command_and_moves_it_for_a_far_on
     let base = Isometry3::from_parts(s.base_pos.into(), s.base_rot);
     let reachable = heading_frame(&base).inverse() * s.ee_pose;
     // 6 cm past the arm stretched as far forward as it goes: past the arm, within the trunk.
-    let robot = env.shared.robot.clone();
-    let joint = |n: &str| robot.joints.iter().position(|j| j.name == n).unwrap();
-    let (sh, el) = (joint("SH_FLE"), joint("EL_FLE"));
-    let mut q = robot.default_positions();
-    q[el] = 0.0;
-    let forward = |s: f64| {
-        let mut q = q.clone();
-        q[sh] = s;
-        ik::ee_in_base(&robot, &q).translation.x
-    };
-    q[sh] = (-30..=30)
-        .map(|k| k as f64 * 0.05)
-        .max_by(|a, b| forward(*a).total_cmp(&forward(*b)))
-        .unwrap();
-    let mut far = ik::ee_in_base(&robot, &q);
-    far.translation.x += 0.06;
+    let far = sim_core::task::reach::past_the_arm(&env.shared.robot, 0.06);
     env.queue_commands(0, [(0, reachable)]);
     env.queue_commands(1, [(1, far)]);
     // The commands queued now start with the next episode.

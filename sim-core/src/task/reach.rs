@@ -310,6 +310,31 @@ impl ReachSolver {
     }
 }
 
+/// The end effector of the default stance's arm stretched out as far forward as it goes (the
+/// elbow straight, the shoulder swept in 0.05 rad steps), moved `beyond` [m] further ahead in
+/// the base frame: past the arm's reach for `beyond` > 0, within the trunk's for a few cm
+/// (the tests' trunk-class target).
+pub fn past_the_arm(robot: &Robot, beyond: f64) -> Isometry3<f64> {
+    let joint = |n: &str| robot.joints.iter().position(|j| j.name == n);
+    let (Some(sh), Some(el)) = (joint("SH_FLE"), joint("EL_FLE")) else {
+        return ik::ee_in_base(robot, &robot.default_positions());
+    };
+    let mut q = robot.default_positions();
+    q[el] = 0.0;
+    let forward = |s: f64| {
+        let mut q = q.clone();
+        q[sh] = s;
+        ik::ee_in_base(robot, &q).translation.x
+    };
+    q[sh] = (-30..=30)
+        .map(|k| k as f64 * 0.05)
+        .max_by(|a, b| forward(*a).total_cmp(&forward(*b)))
+        .unwrap_or(q[sh]);
+    let mut target = ik::ee_in_base(robot, &q);
+    target.translation.x += beyond;
+    target
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -334,19 +359,7 @@ mod tests {
 
         // The arm stretched out as far forward as it goes, then the target 6 cm further on:
         // past the arm's reach, within the trunk's.
-        let mut q = robot.default_positions();
-        q[el] = 0.0;
-        let forward = |s: f64| {
-            let mut q = q.clone();
-            q[sh] = s;
-            ik::ee_in_base(&robot, &q).translation.x
-        };
-        q[sh] = (-30..=30)
-            .map(|k| k as f64 * 0.05)
-            .max_by(|a, b| forward(*a).total_cmp(&forward(*b)))
-            .unwrap();
-        let mut target = ik::ee_in_base(&robot, &q);
-        target.translation.x += 0.06;
+        let mut target = past_the_arm(&robot, 0.06);
         let r = solver.reach(&target);
         assert!(r.arm.pos > 0.03, "{r:?}");
         assert!(
@@ -379,7 +392,6 @@ mod tests {
         assert!(frame.rotation.angle_to(&at.rotation) < 1e-9);
         // The trunk tilted and lowered with the feet where they were: the frame stays with the
         // feet, level, at the heading they give.
-        let joint = |n: &str| robot.joints.iter().position(|j| j.name == n).unwrap();
         let mut q = q0.clone();
         let mut dq = q.clone();
         let delta = Isometry3::from_parts(
@@ -406,20 +418,7 @@ mod tests {
         assert!(moved.rotation.angle_to(&at.rotation) < 1e-3);
 
         // A target 6 cm past the arm stretched forward: the planned trunk carries the arm there.
-        let (sh, el) = (joint("SH_FLE"), joint("EL_FLE"));
-        let mut q = q0.clone();
-        q[el] = 0.0;
-        let forward = |s: f64| {
-            let mut q = q.clone();
-            q[sh] = s;
-            ik::ee_in_base(&robot, &q).translation.x
-        };
-        q[sh] = (-30..=30)
-            .map(|k| k as f64 * 0.05)
-            .max_by(|a, b| forward(*a).total_cmp(&forward(*b)))
-            .unwrap();
-        let mut target = ik::ee_in_base(&robot, &q);
-        target.translation.x += 0.06;
+        let target = past_the_arm(&robot, 0.06);
         let (need, delta) = solver.plan(&target);
         assert_eq!(need, Need::Trunk);
         // Mostly by pitching the trunk forward, nose down: the arm's mount is high above it.
