@@ -1191,7 +1191,7 @@ fn trunk_plan_keeps_the_stance_for_a_reachable_command_and_moves_it_for_a_far_on
     assert!(env.trunk_plan(0).is_none());
     let mut ends = Vec::new();
     for _ in 0..60 {
-        env.step(&vec![0.0f32; 18]);
+        env.step(&[0.0f32; 18]);
         ends.extend(env.drain_finished());
     }
     assert!(!ends.is_empty() && ends.iter().all(|e| e.reward_terms[term] == 0.0));

@@ -443,7 +443,9 @@ impl TaskConfig {
         if c.workspace_bins == 0 || c.workspace_samples < c.workspace_bins {
             return Err("task.commands.workspace_samples must be >= workspace_bins >= 1".into());
         }
-        if self.rewards.trunk_plan.weight != 0.0 && !(self.rewards.trunk_plan.sigma > 0.0) {
+        if self.rewards.trunk_plan.weight != 0.0
+            && self.rewards.trunk_plan.sigma.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
+        {
             return Err(
                 "task.rewards: trunk_plan.sigma must be > 0 when its weight is not 0".into(),
             );
@@ -476,5 +478,24 @@ mod tests {
         assert_eq!(toml::from_str::<RewardConfig>(&text).unwrap(), on);
         let parsed: RewardConfig = toml::from_str("base_motion = { weight = -2.0 }").unwrap();
         assert_eq!(parsed.base_motion, Term::new(-2.0, 0.0));
+    }
+
+    /// The trunk plan is written only when on, and refused on without a width (it would pay
+    /// exp(−d/0)).
+    #[test]
+    fn trunk_plan_is_serialised_only_when_on_and_needs_a_width() {
+        assert!(!toml::to_string(&RewardConfig::default())
+            .unwrap()
+            .contains("trunk_plan"));
+        let mut c = TaskConfig::default();
+        c.rewards.trunk_plan = Term::new(4.0, 0.2);
+        assert!(c.validate().is_ok());
+        let text = toml::to_string(&c.rewards).unwrap();
+        assert!(text.contains("trunk_plan"), "{text}");
+        for sigma in [0.0, -1.0, f64::NAN] {
+            c.rewards.trunk_plan.sigma = sigma;
+            let e = c.validate().unwrap_err();
+            assert!(e.contains("trunk_plan.sigma"), "{e}");
+        }
     }
 }
