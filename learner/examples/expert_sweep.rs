@@ -25,7 +25,7 @@ fn trace(sim: &SimConfig, assets: &SimAssets, command: &Isometry3<f64>) -> anyho
         if step % 10 == 9 {
             let s = env.sim(0).state();
             let t = env.target(0);
-            let base = Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
+            let base = s.base_pose();
             let fk = base * ik::ee_in_base(&robot, &s.q);
             let err = (t.translation.vector - s.ee_pose.translation.vector).norm();
             let ori = (t.rotation * s.ee_pose.rotation.inverse())

@@ -19,7 +19,6 @@ use learner::cluster::RunConfig;
 use learner::eval::protocol::{eval_sim_config, MassSpec, Setup};
 use learner::eval::PolicyController;
 use learner::model::ActorCritic;
-use nalgebra::{Isometry3, Translation3};
 use sim_core::eval::{
     self, ArmCorrection, ArmCorrectionConfig, ArmRate, ArmRateConfig, Controller,
 };
@@ -75,7 +74,7 @@ impl Controller for Diag {
                 continue;
             }
             let s = env.sim(i).state();
-            let base = Isometry3::from_parts(Translation3::from(s.base_pos), s.base_rot);
+            let base = s.base_pose();
             let target = env.target(i);
             let fk = base * ee_in_base(robot, &s.q);
             let intended = base * ee_in_base(robot, env.joint_targets(i));

@@ -41,5 +41,5 @@ pub use server::{
     learner_service, serve, serve_with_listener, SecurityError, ServeError, ServerSecurity,
     TlsFiles,
 };
-pub use validate::{Layout, Limits, VersionWindow};
+pub use validate::{Dims, Layout, Limits, VersionWindow};
 pub use wbc_proto::{self, v1, PROTOCOL_VERSION};

@@ -71,6 +71,29 @@ impl Limits {
     }
 }
 
+/// The dimensions a learner hands out at registration: everything of a [`Layout`] but the
+/// env count, which comes from the actor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Dims {
+    pub steps: usize,
+    pub obs_dim: usize,
+    pub critic_obs_dim: usize,
+    pub action_dim: usize,
+}
+
+impl Dims {
+    /// The chunk layout of an actor with `num_envs` envs.
+    pub fn layout(&self, num_envs: usize) -> Layout {
+        Layout {
+            steps: self.steps,
+            num_envs,
+            obs_dim: self.obs_dim,
+            critic_obs_dim: self.critic_obs_dim,
+            action_dim: self.action_dim,
+        }
+    }
+}
+
 /// Tensor dimensions of an actor's chunks (`wbc.v1.Layout` with `usize` fields).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Layout {

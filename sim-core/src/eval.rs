@@ -91,8 +91,7 @@ impl Controller for ArmIk {
                     *q_ref = q0.clone();
                     *offset = vec![0.0; nj];
                 }
-                let base =
-                    Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
+                let base = s.base_pose();
                 let mut q = q_ref.clone();
                 q[..legs].copy_from_slice(&s.q[..legs]);
                 ik::solve(robot, &(base.inverse() * *target), &mut q, config);
@@ -157,7 +156,7 @@ fn whole_body_plan(
     target: &Isometry3<f64>,
 ) -> Vec<f64> {
     let q0 = robot.default_positions();
-    let base = Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
+    let base = s.base_pose();
     // Points, not vectors: `Isometry * Vector3` would only rotate.
     let feet = ik::foot_frames(robot);
     let world: Vec<_> = ik::feet_in_base(robot, &feet, &s.q)
@@ -229,8 +228,7 @@ impl Controller for WholeBodyIk {
                         st.sent = q0.clone();
                     }
                 }
-                let base =
-                    Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
+                let base = s.base_pose();
                 let mut goal = st.plan.clone();
                 goal[..legs].copy_from_slice(&s.q[..legs]);
                 ik::solve(robot, &(base.inverse() * target), &mut goal, &arm_config);
@@ -350,7 +348,7 @@ impl ArmRate {
         let robot = &env.shared.robot;
         let arm_start = robot.group("arm").start;
         let s = env.sim(i).state();
-        let base = Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
+        let base = s.base_pose();
         let mut goal = robot.default_positions();
         goal[..arm_start].copy_from_slice(&s.q[..arm_start]);
         let (pos, rot) = ik::solve(
@@ -385,7 +383,7 @@ impl ArmRate {
         let arm = robot.group("arm");
         let s = env.sim(i).state();
         let t = env.joint_targets(i);
-        let base = Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
+        let base = s.base_pose();
         let arm_joints: Vec<usize> = arm.clone().collect();
         let mut q = s.q.clone();
         let step = ik::dls_step(
@@ -510,7 +508,7 @@ impl Relabel for ArmRate {
         use rand::Rng;
         if rng.random::<f64>() < self.config.far_relabels {
             let s = env.sim(i).state();
-            let base = Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
+            let base = s.base_pose();
             let target = crate::task::commands::heading_frame(&base)
                 * draw_command(&env.shared.workspace, &env.shared.config.commands, rng);
             let (goal, trusted) = self.goal_for(env, i, &target);
@@ -624,8 +622,7 @@ impl Controller for ArmCorrection {
             .for_each(|(i, a)| {
                 a.fill(0.0);
                 let s = env.sim(i).state();
-                let base =
-                    Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
+                let base = s.base_pose();
                 let mut q = s.q.clone();
                 let target = base.inverse() * env.target(i);
                 let Some((dq, e)) = ik::dls_step(robot, &arm_joints, &target, &mut q, &c.arm)

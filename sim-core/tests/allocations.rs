@@ -34,7 +34,7 @@ fn a_steady_physics_step_allocates_nothing() {
         assert!(!sim.step().failed, "the robot fell while landing");
     }
     let s = sim.state().clone();
-    let stance = Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
+    let stance = s.base_pose();
     let mut sim = new_sim();
     sim.reset(&stance, &s.q, &vec![0.0; s.q.len()]);
     let q0 = robot.default_positions();

@@ -328,7 +328,7 @@ fn scripted_ik_tracks_a_reachable_command() {
         q_cmd[j] += [0.5, 0.3, -0.4, 0.3, 0.4, 0.5][k];
     }
     let s = env.sim(0).state();
-    let base0 = Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
+    let base0 = s.base_pose();
     let target = base0 * ik::ee_in_base(&robot, &q_cmd);
     env.set_target(0, target);
 
@@ -339,7 +339,7 @@ fn scripted_ik_tracks_a_reachable_command() {
     let mut tracking = 0.0f32;
     for step in 1..=200 {
         let s = env.sim(0).state().clone();
-        let base = Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
+        let base = s.base_pose();
         // Each solve starts from the first solution, so the redundant shoulder/forearm rotation
         // cannot drift along the null space from step to step.
         if let Some(r) = &q_ref {
@@ -907,7 +907,7 @@ fn arm_rate_relabels_near_commands_only_within_its_reach() {
     let robot = env.shared.robot.clone();
     let arm_start = robot.group("arm").start;
     let s = env.sim(0).state().clone();
-    let base = Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
+    let base = s.base_pose();
     let obs = env.observations()[..od].to_vec();
     let (mut row, mut label) = (obs.clone(), vec![0f32; ad]);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
@@ -1129,7 +1129,7 @@ fn trunk_plan_keeps_the_stance_for_a_reachable_command_and_moves_it_for_a_far_on
     let term = TERM_NAMES.iter().position(|n| *n == "trunk_plan").unwrap();
     let mut env = make_env(&[TerrainKind::Flat], config.clone(), 2);
     let s = env.sim(0).state();
-    let base = Isometry3::from_parts(s.base_pos.into(), s.base_rot);
+    let base = s.base_pose();
     let reachable = heading_frame(&base).inverse() * s.ee_pose;
     // 6 cm past the arm stretched as far forward as it goes: past the arm, within the trunk.
     let far = sim_core::task::reach::past_the_arm(&env.shared.robot, 0.06);
@@ -1149,7 +1149,7 @@ fn trunk_plan_keeps_the_stance_for_a_reachable_command_and_moves_it_for_a_far_on
     let plan = |i: usize| env.trunk_plan(i).expect("the term is on");
     let trunk = |i: usize| {
         let s = env.sim(i).state();
-        Isometry3::from_parts(s.base_pos.into(), s.base_rot)
+        s.base_pose()
     };
     let (near_pos, near_rot) = pose_error(&trunk(0), &plan(0));
     assert!(near_pos < 0.05 && near_rot < 0.1, "{near_pos} {near_rot}");

@@ -12,31 +12,12 @@ use wbc_net::v1::{
     StatusReply, StatusRequest, WatchRequest,
 };
 use wbc_net::{
-    assemble_stream, validate, ActorRegistry, Chunk, Layout, Limits, PolicyBroadcast, PolicyStream,
+    assemble_stream, validate, ActorRegistry, Chunk, Limits, PolicyBroadcast, PolicyStream,
     RefusalCounters, VersionWindow,
 };
 
 /// Sizes every actor's chunks must have (`num_envs` is the actor's own).
-#[derive(Clone, Copy, Debug)]
-pub struct Dims {
-    pub steps: usize,
-    pub obs_dim: usize,
-    pub critic_obs_dim: usize,
-    pub action_dim: usize,
-}
-
-impl Dims {
-    /// The chunk layout of an actor with `num_envs` envs.
-    pub fn layout(&self, num_envs: usize) -> Layout {
-        Layout {
-            steps: self.steps,
-            num_envs,
-            obs_dim: self.obs_dim,
-            critic_obs_dim: self.critic_obs_dim,
-            action_dim: self.action_dim,
-        }
-    }
-}
+pub use wbc_net::Dims;
 
 /// Env-side state the learner keeps per actor slot, so a restarted actor (or a restarted
 /// learner, from its checkpoint) continues the curriculum where it was.

@@ -13,6 +13,8 @@ use wbc_net::v1::{
     ChunkPart, HeartbeatReply, HeartbeatRequest, PushReply, RegisterReply, RegisterRequest,
     StatusReply, StatusRequest, WatchRequest,
 };
+/// The dimensions the test learner hands out (`num_envs` comes from the actor).
+pub use wbc_net::Dims;
 use wbc_net::{
     assemble_stream, validate, ActionStd, ActorRegistry, Chunk, Layout, Limits, PolicyBroadcast,
     PolicyStream, RefusalCounters, ServerSecurity, VersionWindow,
@@ -92,27 +94,6 @@ pub fn realistic_layout() -> Layout {
         obs_dim: 54,
         critic_obs_dim: 62,
         action_dim: 18,
-    }
-}
-
-/// Dimensions the test learner hands out (`num_envs` comes from the actor).
-#[derive(Debug, Clone, Copy)]
-pub struct Dims {
-    pub steps: usize,
-    pub obs_dim: usize,
-    pub critic_obs_dim: usize,
-    pub action_dim: usize,
-}
-
-impl Dims {
-    pub fn layout(&self, num_envs: usize) -> Layout {
-        Layout {
-            steps: self.steps,
-            num_envs,
-            obs_dim: self.obs_dim,
-            critic_obs_dim: self.critic_obs_dim,
-            action_dim: self.action_dim,
-        }
     }
 }
 

@@ -46,6 +46,11 @@ impl RobotState {
         }
     }
 
+    /// The base's pose in the world (tile-local) frame.
+    pub fn base_pose(&self) -> Isometry3<f64> {
+        Isometry3::from_parts(self.base_pos.into(), self.base_rot)
+    }
+
     /// Tilt of the base from upright [rad].
     pub fn tilt(&self) -> f64 {
         (-self.projected_gravity.z).clamp(-1.0, 1.0).acos()

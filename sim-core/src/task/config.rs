@@ -266,7 +266,7 @@ pub struct RewardConfig {
     /// The trunk's nearness to the pose a feet-kept whole-body solve plans for the command
     /// (`rewards::trunk_plan`), at every step. Not in the paper (weight 0 by default, and then
     /// left out of the serialised config); on, every command costs the env the solves
-    /// (≈ 2.5 ms).
+    /// (4.4 ms, about 10 % of an env's step time: `benches/task.rs`).
     #[serde(skip_serializing_if = "Term::is_off")]
     pub trunk_plan: Term,
     /// Multiply every term by the policy step (Isaac Lab / legged_gym convention), so weights

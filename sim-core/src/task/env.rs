@@ -633,7 +633,7 @@ fn ee_pose(_ctx: &Ctx, sim: &RobotSim) -> Isometry3<f64> {
 
 fn new_command(ctx: &Ctx, sim: &RobotSim, task: &mut TaskState, rng: &mut ChaCha8Rng) {
     let s = sim.state();
-    let base = Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
+    let base = s.base_pose();
     let tile = &ctx.terrain.tiles()[ctx.terrain.tile_index(task.level, task.col)];
     let (cx, cy) = (tile.center[0] as f64, tile.center[1] as f64);
     let ground = |x: f64, y: f64| {
@@ -829,10 +829,9 @@ fn step_env(
     let (pos_err, rot_err) = pose_error(&ee, &task.target);
     let in_command = (task.step - 1) % d.command_steps + 1; // 1..=command_steps
     let active = in_command > d.command_steps.saturating_sub(d.window_steps);
-    let trunk_plan_err = task.trunk_plan.map(|plan| {
-        let base = Isometry3::from_parts(nalgebra::Translation3::from(s.base_pos), s.base_rot);
-        pose_error(&base, &plan)
-    });
+    let trunk_plan_err = task
+        .trunk_plan
+        .map(|plan| pose_error(&s.base_pose(), &plan));
     if active {
         task.window.add(pos_err, rot_err, s, trunk_plan_err);
     }

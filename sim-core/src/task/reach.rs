@@ -21,7 +21,7 @@
 //!
 //! [`ReachSolver::plan`] turns the same solves into a trunk pose for a robot standing anywhere:
 //! the feet-kept solve's trunk, placed in the world through the frame in which the robot's
-//! actual feet stand as the default stance's do ([`ReachSolver::stance_frame`]). The training
+//! actual feet stand as the solver's stance's do ([`ReachSolver::stance_frame`]). The training
 //! reward's `trunk_plan` term pays the trunk for being there (`rewards::trunk_plan`).
 
 use std::sync::Arc;
