@@ -1182,8 +1182,9 @@ fn trunk_plan_keeps_the_stance_for_a_reachable_command_and_moves_it_for_a_far_on
     };
     assert!(last(0).0 < 0.05 && last(0).1 < 6.0, "{:?}", last(0));
     assert!(last(1).0 + last(1).1.to_radians() > 0.1, "{:?}", last(1));
+    // A second at weight 4 pays at most 4; standing on its plan, nearly all of it.
+    assert!(paid(0) > 3.0 && paid(0) <= 4.0 + 1e-9, "{}", paid(0));
     assert!(paid(0) > 1.2 * paid(1).max(0.0), "{} {}", paid(0), paid(1));
-    assert!(paid(0) > 0.0);
 
     // Off (the default): no plan, and the term pays nothing.
     config.rewards.trunk_plan.weight = 0.0;
