@@ -10,6 +10,14 @@
 //! (clipped to ±1): whether a model-based feedback term on top of the policy lowers where it
 //! settles. `LOCAL_MIX=b` (radius `LOCAL_RADIUS` m, default 0.3) adds only its local law,
 //! `sim_core::eval::ArmCorrection` at gain 4b: zero beyond that position error.
+//! `TRUNK_MIX=b` adds b times `sim_core::eval::TrunkCorrection`'s leg actions (gain
+//! `TRUNK_GAIN`, default 1; CONFIG must have the `trunk_plan` term on): whether legs that carry
+//! the trunk toward each command's feet-kept plan let the policy's arm meet the *trunk* class.
+//! `TRUNK_REPLACE=1` drops the policy's own leg actions, so the legs follow the plan alone
+//! (`TRUNK_ON_ARM=1` and `TRUNK_ON_STEP=1` correct on those classes too; by default only on
+//! the *trunk* class). `TRUNK_TRACE=1` prints env 0's trunk against its plan every 0.2 s, with
+//! its worst foot's slip since the command began. The summary is also given by each command's
+//! kinematic class (`sim_core::task::reach`), with where the trunk ended from its plan.
 //! Last, the reward the training config pays for what was run, per episode (each weighted term
 //! and the total, over the episodes that ended): whether a change that tracks better is also
 //! one the reward prefers.
@@ -20,10 +28,12 @@ use learner::eval::protocol::{eval_sim_config, MassSpec, Setup};
 use learner::eval::PolicyController;
 use learner::model::ActorCritic;
 use sim_core::eval::{
-    self, ArmCorrection, ArmCorrectionConfig, ArmRate, ArmRateConfig, Controller,
+    self, ArmCorrection, ArmCorrectionConfig, ArmRate, ArmRateConfig, Controller, TrunkCorrection,
+    TrunkCorrectionConfig,
 };
-use sim_core::task::ik::ee_in_base;
+use sim_core::task::ik::{self, ee_in_base};
 use sim_core::task::keypoints::pose_error;
+use sim_core::task::reach::{Need, ReachSolver};
 use sim_core::task::rewards::TERM_NAMES;
 use sim_core::task::PoseTrackingEnv;
 use tch::Device;
@@ -59,6 +69,14 @@ struct Diag {
     arm_gain: f32,
     /// Controllers whose arm actions are added (`EXPERT_MIX`, `LOCAL_MIX`), with their factors.
     added: Vec<(Box<dyn Controller>, f32)>,
+    /// Controllers whose leg actions are added (`TRUNK_MIX`), with their factors.
+    legs_added: Vec<(Box<dyn Controller>, f32)>,
+    /// Whether those replace the policy's own leg actions (`TRUNK_REPLACE=1`).
+    legs_replaced: bool,
+    /// Whether to print env 0's trunk against its plan (`TRUNK_TRACE=1`).
+    trace: bool,
+    /// Env 0's feet (world) at its command's start, for the trace's slip.
+    feet0: Vec<nalgebra::Point3<f64>>,
     buf: Vec<f32>,
     /// By the target's height above the base origin: < 0.2, 0.2–0.6, ≥ 0.6 m.
     bins: Vec<Sums>,
@@ -99,6 +117,43 @@ impl Controller for Diag {
                 sum.lag[k] += (env.joint_targets(i)[j] - s.q[j]).abs();
             }
         }
+        if self.trace {
+            // Env 0's trunk against its plan, every 0.2 s (`TRUNK_TRACE=1`).
+            if let (Some(plan), Some(need)) = (env.trunk_plan(0), env.trunk_plan_need(0)) {
+                let k = env.command_step(0);
+                let s = env.sim(0).state();
+                let feet: Vec<_> = ik::feet_in_base(robot, &ik::foot_frames(robot), &s.q)
+                    .into_iter()
+                    .map(|p| s.base_pose() * nalgebra::Point3::from(p))
+                    .collect();
+                if k == 0 {
+                    self.feet0 = feet.clone();
+                }
+                let slip = feet
+                    .iter()
+                    .zip(&self.feet0)
+                    .map(|(a, b)| (a - b).xy().norm())
+                    .fold(0.0, f64::max);
+                if k.is_multiple_of(10) {
+                    let off = s.base_pose().inverse() * plan;
+                    let (p, o) = pose_error(&s.ee_pose, &env.target(0));
+                    eprintln!(
+                        "trace cmd {} step {k} {}: trunk off plan {:.3} m {:.1} deg ({:+.3} {:+.3} {:+.3}); ee {:.3} m {:.1} deg; base z {:.3}; worst foot slip {:.3} m",
+                        env.command_index(0),
+                        need.name(),
+                        off.translation.vector.norm(),
+                        off.rotation.angle().to_degrees(),
+                        off.translation.x,
+                        off.translation.y,
+                        off.translation.z,
+                        p,
+                        o.to_degrees(),
+                        s.base_pos.z,
+                        slip
+                    );
+                }
+            }
+        }
         self.policy.act(env, actions);
         if self.arm_gain != 1.0 {
             for a in actions.chunks_mut(ad) {
@@ -114,6 +169,16 @@ impl Controller for Diag {
             for (a, e) in actions.chunks_mut(ad).zip(self.buf.chunks(ad)) {
                 for j in self.arm.clone() {
                     a[j] = (a[j] + *b * e[j]).clamp(-1.0, 1.0);
+                }
+            }
+        }
+        for (extra, b) in &mut self.legs_added {
+            self.buf.resize(actions.len(), 0.0);
+            extra.act(env, &mut self.buf);
+            for (a, e) in actions.chunks_mut(ad).zip(self.buf.chunks(ad)) {
+                for j in 0..self.arm.start {
+                    let own = if self.legs_replaced { 0.0 } else { a[j] };
+                    a[j] = (own + *b * e[j]).clamp(-1.0, 1.0);
                 }
             }
         }
@@ -148,6 +213,10 @@ fn main() -> anyhow::Result<()> {
         window_from,
         arm_gain: std::env::var("ARM_GAIN").map_or(Ok(1.0), |v| v.parse())?,
         added: Vec::new(),
+        legs_added: Vec::new(),
+        legs_replaced: std::env::var("TRUNK_REPLACE").is_ok_and(|v| v == "1"),
+        trace: std::env::var("TRUNK_TRACE").is_ok_and(|v| v == "1"),
+        feet0: Vec::new(),
         buf: Vec::new(),
         bins: vec![Sums::default(); 3],
     };
@@ -164,8 +233,51 @@ fn main() -> anyhow::Result<()> {
         let local = ArmCorrection::new(&env, config).map_err(anyhow::Error::msg)?;
         diag.added.push((Box::new(local), 1.0));
     }
+    if let Ok(b) = std::env::var("TRUNK_MIX") {
+        let config = TrunkCorrectionConfig {
+            gain: std::env::var("TRUNK_GAIN")
+                .map_or(Ok(TrunkCorrectionConfig::default().gain), |r| r.parse())?,
+            on_step: std::env::var("TRUNK_ON_STEP").is_ok_and(|v| v == "1"),
+            on_arm: std::env::var("TRUNK_ON_ARM").is_ok_and(|v| v == "1"),
+        };
+        let trunk = TrunkCorrection::new(&env, config).map_err(anyhow::Error::msg)?;
+        diag.legs_added.push((Box::new(trunk), b.parse()?));
+    }
     let rec = eval::run(&mut env, &mut diag, &commands, |_, _| {});
     println!("policy: {:?}", eval::summarize(&rec));
+    let needs = ReachSolver::new(env.shared.robot.clone(), &sim.task.commands).need_all(&commands);
+    for need in [Need::Arm, Need::Trunk, Need::Step] {
+        let of: Vec<_> = rec
+            .iter()
+            .filter(|r| r.id.is_some_and(|k| needs[k] == need))
+            .cloned()
+            .collect();
+        let s = eval::summarize(&of);
+        // Where the trunk ended from its plan (configs with the `trunk_plan` term on).
+        let ends: Vec<(f64, f64)> = of
+            .iter()
+            .filter_map(|r| r.window.and_then(|w| w.trunk_plan_last))
+            .collect();
+        let plan = if ends.is_empty() {
+            String::new()
+        } else {
+            let n = ends.len() as f64;
+            format!(
+                "; trunk from its plan at the end {:.2} cm / {:.2} deg",
+                100.0 * ends.iter().map(|e| e.0).sum::<f64>() / n,
+                ends.iter().map(|e| e.1).sum::<f64>() / n
+            )
+        };
+        println!(
+            "class {:>5} ({} commands): pos {:.2} cm / ori {:.2} deg, failed {}, within 5 cm & 10 deg {:.1} %{plan}",
+            need.name(),
+            of.len(),
+            s.pos_mean_cm,
+            s.ori_mean_deg,
+            s.failed,
+            100.0 * s.success,
+        );
+    }
     let names = ["target z < 0.2 m", "0.2-0.6 m", ">= 0.6 m"];
     let mut all = Sums::default();
     for (name, s) in names.iter().zip(&diag.bins) {

@@ -63,12 +63,43 @@ pub struct ModelConfig {
     pub actor_obs_normalization: bool,
     /// Same for the critic's observations.
     pub critic_obs_normalization: bool,
-    /// Sets the action noise std to this value when training starts or resumes (not saved as
-    /// config state; the std stays learnable). For resuming a run whose noise stalled: under
-    /// Adam a log-std moves at most about one learning rate per step, so at the small rates
-    /// the adaptive rule settles on for a large policy it barely moves (docs/RESULTS.md,
-    /// training runs 2 and 3).
-    pub noise_std_override: Option<f64>,
+    /// Sets the action noise std to this value (a number: every action dimension; a list:
+    /// one per action dimension, e.g. more on the legs than on the arm) when training starts
+    /// or resumes (not saved as config state; the std stays learnable). For resuming a run
+    /// whose noise stalled: under Adam a log-std moves at most about one learning rate per
+    /// step, so at the small rates the adaptive rule settles on for a large policy it barely
+    /// moves (docs/RESULTS.md, training runs 2 and 3).
+    pub noise_std_override: Option<NoiseStd>,
+}
+
+/// An action noise std: one for every action dimension, or one per dimension.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(untagged)]
+pub enum NoiseStd {
+    All(f64),
+    PerAction(Vec<f64>),
+}
+
+impl NoiseStd {
+    /// The std of each of `action_dim` dimensions; an error names a list of the wrong length.
+    pub fn per_action(&self, action_dim: usize) -> Result<Vec<f64>> {
+        match self {
+            NoiseStd::All(s) => Ok(vec![*s; action_dim]),
+            NoiseStd::PerAction(v) if v.len() == action_dim => Ok(v.clone()),
+            NoiseStd::PerAction(v) => Err(Error::Config(format!(
+                "model.noise_std_override lists {} stds, but the policy has {action_dim} action \
+                 dimensions",
+                v.len()
+            ))),
+        }
+    }
+
+    fn values(&self) -> &[f64] {
+        match self {
+            NoiseStd::All(s) => std::slice::from_ref(s),
+            NoiseStd::PerAction(v) => v,
+        }
+    }
 }
 
 impl Default for ModelConfig {
@@ -102,10 +133,15 @@ impl ModelConfig {
                 )));
             }
         }
-        if let Some(s) = self.noise_std_override {
-            if !(s.is_finite() && s > 0.0) {
+        if let Some(n) = &self.noise_std_override {
+            if n.values().is_empty() {
+                return Err(Error::Config(
+                    "model.noise_std_override is an empty list".into(),
+                ));
+            }
+            if let Some(s) = n.values().iter().find(|s| !(s.is_finite() && **s > 0.0)) {
                 return Err(Error::Config(format!(
-                    "model.noise_std_override must be a positive number, got {s}"
+                    "model.noise_std_override must be positive numbers, got {s}"
                 )));
             }
         }

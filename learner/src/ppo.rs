@@ -189,21 +189,26 @@ impl Ppo {
         Ok(())
     }
 
-    /// Applies `model.noise_std_override` if set: every action dimension's std becomes that
+    /// Applies `model.noise_std_override` if set: each action dimension's std becomes its
     /// value and the log-std's Adam moments are cleared. Called when training starts or resumes.
     pub fn apply_noise_std_override(&mut self) -> Result<()> {
-        let Some(std) = self.model.config.noise_std_override else {
+        let Some(noise) = &self.model.config.noise_std_override else {
             return Ok(());
         };
+        let std = noise.per_action(self.model.policy.action_dim())?;
+        let log_std: Vec<f32> = std.iter().map(|s| s.ln() as f32).collect();
         tch::no_grad(|| {
-            let _ = self.model.policy.log_std.fill_(std.ln());
+            let v = Tensor::from_slice(&log_std)
+                .to_device(self.model.policy.log_std.device())
+                .view(self.model.policy.log_std.size().as_slice());
+            self.model.policy.log_std.copy_(&v);
         });
         if !self.optimizer.reset_moments_of(&self.model.policy.log_std) {
             return Err(Error::Config(
                 "the policy's log-std is not an optimized parameter".into(),
             ));
         }
-        tracing::info!(std, "action noise std set by model.noise_std_override");
+        tracing::info!(?std, "action noise std set by model.noise_std_override");
         Ok(())
     }
 
@@ -547,6 +552,7 @@ fn normalize(x: &Tensor) -> Tensor {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::NoiseStd;
 
     fn t(v: &[f32]) -> Tensor {
         Tensor::from_slice(v)
@@ -570,14 +576,33 @@ mod tests {
             vec![1.0, 1.0],
             "no override: the initial std stays"
         );
-        cfg.model.noise_std_override = Some(0.3);
+        cfg.model.noise_std_override = Some(NoiseStd::All(0.3));
         let mut ppo = Ppo::new(&cfg, dims).unwrap();
         ppo.apply_noise_std_override().unwrap();
         for s in std(&ppo) {
             assert!((s - 0.3).abs() < 1e-6, "{s}");
         }
-        cfg.model.noise_std_override = Some(-1.0);
+        // One per action dimension.
+        cfg.model.noise_std_override = Some(NoiseStd::PerAction(vec![0.3, 0.1]));
+        let mut ppo = Ppo::new(&cfg, dims).unwrap();
+        ppo.apply_noise_std_override().unwrap();
+        let s = std(&ppo);
+        assert!(
+            (s[0] - 0.3).abs() < 1e-6 && (s[1] - 0.1).abs() < 1e-6,
+            "{s:?}"
+        );
+        // A list of the wrong length is refused when applied, naming both lengths.
+        cfg.model.noise_std_override = Some(NoiseStd::PerAction(vec![0.3, 0.1, 0.2]));
+        let mut ppo = Ppo::new(&cfg, dims).unwrap();
+        let err = ppo.apply_noise_std_override().unwrap_err().to_string();
+        assert!(err.contains("3 stds") && err.contains("2 action"), "{err}");
+        cfg.model.noise_std_override = Some(NoiseStd::All(-1.0));
         assert!(Ppo::new(&cfg, dims).is_err(), "a negative std is refused");
+        cfg.model.noise_std_override = Some(NoiseStd::PerAction(vec![0.3, 0.0]));
+        assert!(
+            Ppo::new(&cfg, dims).is_err(),
+            "a zero std in a list is refused"
+        );
     }
 
     #[test]

@@ -12,6 +12,7 @@ use crate::task::commands::body_transform;
 use crate::task::config::CommandConfig;
 use crate::task::ik::{self, IkConfig, WholeBodyIkConfig};
 use crate::task::keypoints::pose_error;
+use crate::task::reach::Need;
 use crate::task::{CommandRecord, PoseTrackingEnv, Workspace};
 
 /// `n` commands relative to the robot's heading frame at the moment each starts:
@@ -576,6 +577,18 @@ impl Default for ArmCorrectionConfig {
     }
 }
 
+/// A correction's actions are speeds to add to another controller's, so it needs a
+/// target-velocity env: in a position env an action is a target.
+fn takes_speeds(env: &PoseTrackingEnv, what: &str) -> Result<(), String> {
+    match env.max_rates() {
+        Some(_) => Ok(()),
+        None => Err(format!(
+            "the {what} needs a target-velocity env (an action is a speed to add to); this one \
+             takes position targets"
+        )),
+    }
+}
+
 /// The resolved-rate arm law alone, as a correction to add to another controller's
 /// target-velocity actions: near the command the arm targets get `gain · Jᵀ(JJᵀ + λ²I)⁻¹ e`
 /// (the measured end-effector error in the base frame, the arm's Jacobian at the measured
@@ -592,13 +605,7 @@ impl ArmCorrection {
     /// Target-velocity envs only: in a position env an action is a target, not a speed to add
     /// to.
     pub fn new(env: &PoseTrackingEnv, config: ArmCorrectionConfig) -> Result<Self, String> {
-        if env.max_rates().is_none() {
-            return Err(
-                "the arm correction needs a target-velocity env (an action is a \
-                        speed to add to); this one takes position targets"
-                    .into(),
-            );
-        }
+        takes_speeds(env, "arm correction")?;
         let positive = |v: f64| v > 0.0 && v.is_finite();
         if !(positive(config.gain) && positive(config.radius)) {
             return Err(format!(
@@ -639,6 +646,119 @@ impl Controller for ArmCorrection {
 
 /// A correction is added to the policy's own action, whose relabelled rows it cannot write.
 impl Relabel for ArmCorrection {
+    fn corrects(&self) -> bool {
+        true
+    }
+}
+
+/// Gains of [`TrunkCorrection`].
+#[derive(Clone, Debug)]
+pub struct TrunkCorrectionConfig {
+    /// Leg target speed per unit of remaining joint step to the plan's legs [1/s].
+    pub gain: f64,
+    /// Whether to correct toward the plan of a command that needs a step, whose plan leans the
+    /// trunk as far as the feet allow (the plan of an *arm* command is the stance).
+    pub on_step: bool,
+    /// Whether to correct toward the stance on a command the arm alone meets.
+    pub on_arm: bool,
+}
+
+impl Default for TrunkCorrectionConfig {
+    fn default() -> Self {
+        Self {
+            gain: 1.0,
+            on_step: false,
+            on_arm: true,
+        }
+    }
+}
+
+/// The legs' half of a whole-body correction, to add to another controller's target-velocity
+/// actions: each step it solves the legs that would carry the trunk to the env's plan for the
+/// command ([`PoseTrackingEnv::trunk_plan`], so the run's config must have the `trunk_plan`
+/// term on) with every foot kept where it stands, and moves each leg target toward that
+/// solution plus the standing sag (the target that holds a joint there stands off it by what
+/// the settled stance is off the default one) at `gain` times the remaining step. The arm gets
+/// zero. It is zero where the targets hold the trunk at its plan, so a policy plus it has its
+/// fixed point nearer the plan than the policy alone; like [`ArmCorrection`] it means nothing
+/// alone. An evaluation-time diagnostic (`examples/tracking_gap.rs`, `TRUNK_MIX`): on top of
+/// the shipped policy it takes 0.3 cm off the mean and adds a point of share (docs/RESULTS.md,
+/// session 30); driving the legs with it alone tips the robot over.
+pub struct TrunkCorrection {
+    config: TrunkCorrectionConfig,
+}
+
+impl TrunkCorrection {
+    /// Target-velocity envs that plan their trunks only.
+    pub fn new(env: &PoseTrackingEnv, config: TrunkCorrectionConfig) -> Result<Self, String> {
+        takes_speeds(env, "trunk correction")?;
+        if env.shared.config.rewards.trunk_plan.weight == 0.0 {
+            return Err(
+                "the trunk correction follows the env's trunk plan, which it makes only \
+                        with [sim.task.rewards.trunk_plan] on (weight != 0)"
+                    .into(),
+            );
+        }
+        if !(config.gain > 0.0 && config.gain.is_finite()) {
+            return Err(format!(
+                "the trunk correction's gain must be finite and > 0, got {}",
+                config.gain
+            ));
+        }
+        Ok(Self { config })
+    }
+}
+
+impl Controller for TrunkCorrection {
+    fn act(&mut self, env: &PoseTrackingEnv, actions: &mut [f32]) {
+        let robot = &env.shared.robot;
+        let legs = robot.group("legs").end;
+        let rates = env.max_rates().expect("checked by TrunkCorrection::new");
+        let feet = ik::foot_frames(robot);
+        let chains: Vec<_> = feet.iter().map(|f| ik::chain_to(robot, f.body)).collect();
+        // The PD's sag under the trunk's weight, per leg joint: the targets that hold a joint
+        // at q stand this far from it. A law on the targets with this lead, rather than an
+        // integrator on the joints, cannot wind up against the ground's closed loop.
+        let q0 = robot.default_positions();
+        let stance = env
+            .shared
+            .planner
+            .as_ref()
+            .expect("checked by TrunkCorrection::new")
+            .stance();
+        let lead: Vec<f64> = (0..legs).map(|j| q0[j] - stance[j]).collect();
+        let c = &self.config;
+        actions
+            .par_chunks_mut(env.action_dim())
+            .enumerate()
+            .for_each(|(i, a)| {
+                a.fill(0.0);
+                let (Some(plan), Some(need)) = (env.trunk_plan(i), env.trunk_plan_need(i)) else {
+                    return;
+                };
+                if (need == Need::Step && !c.on_step) || (need == Need::Arm && !c.on_arm) {
+                    return;
+                }
+                let s = env.sim(i).state();
+                let base = s.base_pose();
+                // The feet where they stand, seen from the planned trunk.
+                let to_plan = plan.inverse() * base;
+                let now = ik::feet_in_base(robot, &feet, &s.q);
+                let mut q = s.q.clone();
+                for ((f, chain), p) in feet.iter().zip(&chains).zip(&now) {
+                    let goal = (to_plan * Point3::from(*p)).coords;
+                    ik::solve_foot(robot, chain, f, &goal, &mut q);
+                }
+                let targets = env.joint_targets(i);
+                for j in 0..legs {
+                    a[j] = (c.gain * (q[j] + lead[j] - targets[j]) / rates[j]) as f32;
+                }
+            });
+    }
+}
+
+/// A correction is added to the policy's own action (a residual DAgger step on the legs).
+impl Relabel for TrunkCorrection {
     fn corrects(&self) -> bool {
         true
     }

@@ -1153,6 +1153,9 @@ fn trunk_plan_keeps_the_stance_for_a_reachable_command_and_moves_it_for_a_far_on
     };
     let (near_pos, near_rot) = pose_error(&trunk(0), &plan(0));
     assert!(near_pos < 0.05 && near_rot < 0.1, "{near_pos} {near_rot}");
+    use sim_core::task::reach::Need;
+    assert_eq!(env.trunk_plan_need(0), Some(Need::Arm));
+    assert_eq!(env.trunk_plan_need(1), Some(Need::Trunk));
     let (far_pos, far_rot) = pose_error(&trunk(1), &plan(1));
     assert!(
         far_pos + far_rot > 0.1,
@@ -1189,11 +1192,88 @@ fn trunk_plan_keeps_the_stance_for_a_reachable_command_and_moves_it_for_a_far_on
     // Off (the default): no plan, and the term pays nothing.
     config.rewards.trunk_plan.weight = 0.0;
     let mut env = make_env(&[TerrainKind::Flat], config, 1);
-    assert!(env.trunk_plan(0).is_none());
+    assert!(env.trunk_plan(0).is_none() && env.trunk_plan_need(0).is_none());
     let mut ends = Vec::new();
     for _ in 0..60 {
         env.step(&[0.0f32; 18]);
         ends.extend(env.drain_finished());
     }
     assert!(!ends.is_empty() && ends.iter().all(|e| e.reward_terms[term] == 0.0));
+}
+
+/// The trunk correction moves only the legs, only on the classes it is set for, and carries a
+/// standing robot's trunk toward its plan; it is refused where there is no plan to follow.
+#[test]
+fn trunk_correction_carries_the_trunk_toward_its_plan_with_the_legs_alone() {
+    use sim_core::eval::{Controller, TrunkCorrection, TrunkCorrectionConfig};
+    use sim_core::task::commands::heading_frame;
+    use sim_core::task::config::ActionMode;
+    let mut config = TaskConfig {
+        action_mode: ActionMode::target_velocity(1.8),
+        ..quiet_task()
+    };
+    config.episode_length = 3.0;
+    config.command_period = 3.0;
+    config.tracking_window = 0.5;
+    let off = make_env(&[TerrainKind::Flat], config.clone(), 1);
+    let err = TrunkCorrection::new(&off, TrunkCorrectionConfig::default())
+        .err()
+        .expect("no plan without the term");
+    assert!(err.contains("trunk_plan"), "{err}");
+    config.rewards.trunk_plan.weight = 4.0;
+    config.rewards.trunk_plan.sigma = 0.2;
+    let mut env = make_env(&[TerrainKind::Flat], config, 2);
+    let bad = TrunkCorrectionConfig {
+        gain: 0.0,
+        ..TrunkCorrectionConfig::default()
+    };
+    assert!(TrunkCorrection::new(&env, bad).is_err());
+    let ad = env.action_dim();
+    let legs = env.shared.robot.group("legs");
+    let s = env.sim(0).state();
+    let reachable = heading_frame(&s.base_pose()).inverse() * s.ee_pose;
+    let far = sim_core::task::reach::past_the_arm(&env.shared.robot, 0.06);
+    env.queue_commands(0, [(0, reachable)]);
+    env.queue_commands(1, [(1, far)]);
+    let mut actions = vec![0.0f32; 2 * ad];
+    for _ in 0..200 {
+        env.step(&actions);
+        if env.command_id(0) == Some(0) && env.command_id(1) == Some(1) {
+            break;
+        }
+    }
+    assert_eq!((env.command_id(0), env.command_id(1)), (Some(0), Some(1)));
+    let mut corr = TrunkCorrection::new(
+        &env,
+        TrunkCorrectionConfig {
+            on_arm: false,
+            ..TrunkCorrectionConfig::default()
+        },
+    )
+    .unwrap();
+    actions.fill(1.0);
+    corr.act(&env, &mut actions);
+    let (a0, a1) = actions.split_at(ad);
+    assert!(a0.iter().all(|&v| v == 0.0), "an arm command: {a0:?}");
+    assert!(
+        (0..ad).filter(|j| !legs.contains(j)).all(|j| a1[j] == 0.0),
+        "the arm corrected: {a1:?}"
+    );
+    assert!(
+        legs.clone().any(|j| a1[j].abs() > 0.01),
+        "no leg correction: {a1:?}"
+    );
+
+    let from_plan = |env: &PoseTrackingEnv| {
+        let (p, r) = pose_error(&env.sim(1).state().base_pose(), &env.trunk_plan(1).unwrap());
+        p + r
+    };
+    let start = from_plan(&env);
+    for _ in 0..50 {
+        corr.act(&env, &mut actions);
+        env.step(&actions);
+    }
+    assert_eq!(env.command_id(1), Some(1), "the command is still running");
+    let end = from_plan(&env);
+    assert!(end < 0.5 * start, "{start} -> {end}");
 }

@@ -57,6 +57,7 @@ enum Expert {
     Arm,
     ArmRate,
     ArmCorrection,
+    TrunkCorrection,
 }
 
 #[derive(Subcommand)]
@@ -97,7 +98,10 @@ enum Cmd {
         /// arm control: near the command a gain times the DLS step from the measured joints,
         /// zero at the command; far from it, steering toward a solved goal; it can relabel) or
         /// `arm-correction` (a residual step from --init: the label is the policy's own action
-        /// plus the resolved-rate arm law near the command, see --correction-gain).
+        /// plus the resolved-rate arm law near the command, see --correction-gain) or
+        /// `trunk-correction` (a residual step from --init on the legs: the policy's own action
+        /// plus leg targets toward each command's feet-kept trunk plan; the config must have
+        /// the `trunk_plan` term on, see --trunk-gain).
         #[arg(long, value_enum, default_value_t = Expert::SmoothArm)]
         expert: Expert,
         /// Environments stepped together (on this process's rayon pool).
@@ -158,6 +162,9 @@ enum Cmd {
         /// `arm-correction`: the position error [m] beyond which the correction is zero.
         #[arg(long, default_value_t = 0.15)]
         correction_radius: f64,
+        /// `trunk-correction`: leg target speed per unit of remaining joint step [1/s].
+        #[arg(long, default_value_t = 1.0)]
+        trunk_gain: f64,
         /// Keep this many of the newest labelled rows nearer than --near-distance in the run
         /// directory (imitation_near.safetensors, ~300 B a row): the rows of the imitation
         /// term `ppo.imitation_coef` adds beside PPO's loss. 0: write none.
@@ -525,6 +532,8 @@ struct ExpertOptions {
     trust: Option<(f64, f64)>,
     /// arm-correction.
     correction: sim_core::eval::ArmCorrectionConfig,
+    /// trunk-correction.
+    trunk: sim_core::eval::TrunkCorrectionConfig,
 }
 
 /// `wbc pretrain`: DAgger from the IK expert, then the run's first checkpoint (iteration 0,
@@ -546,11 +555,12 @@ fn pretrain(
             bail!("--trust-pos needs --expert arm-rate (the only expert that reports its reach)");
         }
     }
-    if matches!(expert, Expert::ArmCorrection) && init.is_none() {
-        bail!("--expert arm-correction corrects a trained policy, so it needs --init");
+    let corrects = matches!(expert, Expert::ArmCorrection | Expert::TrunkCorrection);
+    if corrects && init.is_none() {
+        bail!("a correcting --expert corrects a trained policy, so it needs --init");
     }
-    if matches!(expert, Expert::ArmCorrection) && imitation.relabels > 0 {
-        bail!("--expert arm-correction adds to the policy's own action, so --relabels must be 0");
+    if corrects && imitation.relabels > 0 {
+        bail!("a correcting --expert adds to the policy's own action, so --relabels must be 0");
     }
     if imitation.epochs == 0 && init.is_none() {
         bail!("--epochs 0 labels without fitting, so it needs --init (the policy to label for)");
@@ -599,7 +609,9 @@ fn pretrain(
         None => 0,
     };
     // In a target-velocity env the experts' position targets become goals to steer toward.
-    use sim_core::eval::{ArmCorrection, ArmIk, ArmRate, ArmRateConfig, TowardGoal, WholeBodyIk};
+    use sim_core::eval::{
+        ArmCorrection, ArmIk, ArmRate, ArmRateConfig, TowardGoal, TrunkCorrection, WholeBodyIk,
+    };
     let (mut expert, name): (Box<dyn sim_core::eval::Relabel>, &str) = match expert {
         Expert::SmoothArm => (
             Box::new(TowardGoal(WholeBodyIk::new(
@@ -629,6 +641,10 @@ fn pretrain(
         Expert::ArmCorrection => (
             Box::new(ArmCorrection::new(&env, options.correction.clone()).map_err(|e| anyhow!(e))?),
             "policy plus the arm correction",
+        ),
+        Expert::TrunkCorrection => (
+            Box::new(TrunkCorrection::new(&env, options.trunk.clone()).map_err(|e| anyhow!(e))?),
+            "policy plus the trunk correction",
         ),
     };
     eprintln!(
@@ -773,6 +789,7 @@ fn main() -> Result<()> {
             trust_rot,
             correction_gain,
             correction_radius,
+            trunk_gain,
             anchor_rows,
         } => {
             let config = load_config(&run)?;
@@ -796,6 +813,10 @@ fn main() -> Result<()> {
                 correction: sim_core::eval::ArmCorrectionConfig {
                     gain: correction_gain,
                     radius: correction_radius,
+                    ..Default::default()
+                },
+                trunk: sim_core::eval::TrunkCorrectionConfig {
+                    gain: trunk_gain,
                     ..Default::default()
                 },
             };

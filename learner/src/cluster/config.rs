@@ -311,7 +311,7 @@ mod tests {
             expect
         );
         let mut expect = train.clone();
-        expect.train.model.noise_std_override = Some(0.1);
+        expect.train.model.noise_std_override = Some(crate::config::NoiseStd::All(0.1));
         assert_eq!(
             RunConfig::from_file(&root.join("finetune/low_noise.toml")).unwrap(),
             expect
@@ -355,7 +355,7 @@ mod tests {
             RunConfig::from_file(&root.join("finetune/fast_arm.toml")).unwrap(),
             expect
         );
-        expect.train.model.noise_std_override = Some(0.1);
+        expect.train.model.noise_std_override = Some(crate::config::NoiseStd::All(0.1));
         assert_eq!(
             RunConfig::from_file(&root.join("finetune/fast_arm_low_noise.toml")).unwrap(),
             expect

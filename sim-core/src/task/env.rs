@@ -17,7 +17,7 @@ use super::keypoints::{distances, keypoints, pose_error};
 use super::observation::{
     build, keypoint_error, keypoint_error_near, ObsGroup, ObsInputs, ObsLayout,
 };
-use super::reach::ReachSolver;
+use super::reach::{Need, ReachSolver};
 use super::rewards::{self, StepMeasures, NUM_TERMS};
 use super::workspace::Workspace;
 use crate::env::InitialStateBank;
@@ -166,8 +166,9 @@ struct TaskState {
     col: usize,
     target: Isometry3<f64>,
     target_kp: [Point3<f64>; 3],
-    /// The trunk pose planned for the command (env world), when the `trunk_plan` term is on.
-    trunk_plan: Option<Isometry3<f64>>,
+    /// What the command needs and the trunk pose planned for it (env world), when the
+    /// `trunk_plan` term is on.
+    trunk_plan: Option<(Need, Isometry3<f64>)>,
     best: [f64; 3],
     action: Vec<f64>,
     prev_action: Vec<f64>,
@@ -216,7 +217,7 @@ pub struct Shared {
     d: Derived,
     /// Plans each command's trunk pose for the `trunk_plan` reward term; `None` while the term
     /// is off, so the solves cost nothing then.
-    planner: Option<ReachSolver>,
+    pub(crate) planner: Option<ReachSolver>,
 }
 
 pub struct PoseTrackingEnv {
@@ -600,7 +601,13 @@ impl PoseTrackingEnv {
     /// The trunk pose (env world) planned for env `i`'s command; `None` while the
     /// `trunk_plan` term is off.
     pub fn trunk_plan(&self, i: usize) -> Option<Isometry3<f64>> {
-        self.tasks[i].trunk_plan
+        self.tasks[i].trunk_plan.map(|(_, pose)| pose)
+    }
+
+    /// What env `i`'s command needs of a robot that keeps its feet where they stood when it
+    /// was drawn (`None` while the `trunk_plan` term is off): the plan's class.
+    pub fn trunk_plan_need(&self, i: usize) -> Option<Need> {
+        self.tasks[i].trunk_plan.map(|(need, _)| need)
     }
 
     /// Commands still queued for env `i`.
@@ -662,7 +669,8 @@ fn new_command(ctx: &Ctx, sim: &RobotSim, task: &mut TaskState, rng: &mut ChaCha
     // step; it is a world pose, as the target is, and so stays valid while the feet do.
     task.trunk_plan = ctx.planner.as_ref().map(|p| {
         let stance = p.stance_frame(&base, &s.q);
-        stance * p.plan(&(stance.inverse() * target)).1
+        let (need, delta) = p.plan(&(stance.inverse() * target));
+        (need, stance * delta)
     });
     task.target = target;
     task.target_kp = keypoints(&target, ctx.d.side);
@@ -831,7 +839,7 @@ fn step_env(
     let active = in_command > d.command_steps.saturating_sub(d.window_steps);
     let trunk_plan_err = task
         .trunk_plan
-        .map(|plan| pose_error(&s.base_pose(), &plan));
+        .map(|(_, plan)| pose_error(&s.base_pose(), &plan));
     if active {
         task.window.add(pos_err, rot_err, s, trunk_plan_err);
     }

@@ -159,6 +159,11 @@ impl ReachSolver {
         Self::with_stance(robot, sampler, q0)
     }
 
+    /// The stance whose feet are kept (policy order).
+    pub fn stance(&self) -> &[f64] {
+        &self.q0
+    }
+
     /// The solver for the stance `q0` (policy order; e.g. `env::standing_posture`, the stance
     /// as gravity leaves it): its feet are the ones kept and its trunk the nominal base frame.
     pub fn with_stance(robot: Arc<Robot>, sampler: &CommandConfig, q0: Vec<f64>) -> Self {
