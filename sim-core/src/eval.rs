@@ -686,47 +686,55 @@ impl Default for TrunkCorrectionConfig {
 /// session 30); driving the legs with it alone tips the robot over.
 pub struct TrunkCorrection {
     config: TrunkCorrectionConfig,
+    feet: Vec<crate::robot::Frame>,
+    /// Each foot's joint chain (policy order).
+    chains: Vec<Vec<usize>>,
+    /// The PD's sag under the trunk's weight, per leg joint: the targets that hold a joint at q
+    /// stand this far from it (default stance minus the planner's settled stance). A law on
+    /// the targets with this lead, rather than an integrator on the joints, cannot wind up
+    /// against the ground's closed loop.
+    lead: Vec<f64>,
 }
 
 impl TrunkCorrection {
     /// Target-velocity envs that plan their trunks only.
     pub fn new(env: &PoseTrackingEnv, config: TrunkCorrectionConfig) -> Result<Self, String> {
         takes_speeds(env, "trunk correction")?;
-        if env.shared.config.rewards.trunk_plan.weight == 0.0 {
+        let Some(planner) = env.shared.planner.as_ref() else {
             return Err(
                 "the trunk correction follows the env's trunk plan, which it makes only \
                         with [sim.task.rewards.trunk_plan] on (weight != 0)"
                     .into(),
             );
-        }
+        };
         if !(config.gain > 0.0 && config.gain.is_finite()) {
             return Err(format!(
                 "the trunk correction's gain must be finite and > 0, got {}",
                 config.gain
             ));
         }
-        Ok(Self { config })
+        let robot = &env.shared.robot;
+        let feet = ik::foot_frames(robot);
+        let chains = feet.iter().map(|f| ik::chain_to(robot, f.body)).collect();
+        let q0 = robot.default_positions();
+        let lead = robot
+            .group("legs")
+            .map(|j| q0[j] - planner.stance()[j])
+            .collect();
+        Ok(Self {
+            config,
+            feet,
+            chains,
+            lead,
+        })
     }
 }
 
 impl Controller for TrunkCorrection {
     fn act(&mut self, env: &PoseTrackingEnv, actions: &mut [f32]) {
         let robot = &env.shared.robot;
-        let legs = robot.group("legs").end;
         let rates = env.max_rates().expect("checked by TrunkCorrection::new");
-        let feet = ik::foot_frames(robot);
-        let chains: Vec<_> = feet.iter().map(|f| ik::chain_to(robot, f.body)).collect();
-        // The PD's sag under the trunk's weight, per leg joint: the targets that hold a joint
-        // at q stand this far from it. A law on the targets with this lead, rather than an
-        // integrator on the joints, cannot wind up against the ground's closed loop.
-        let q0 = robot.default_positions();
-        let stance = env
-            .shared
-            .planner
-            .as_ref()
-            .expect("checked by TrunkCorrection::new")
-            .stance();
-        let lead: Vec<f64> = (0..legs).map(|j| q0[j] - stance[j]).collect();
+        let (feet, chains, lead) = (&self.feet, &self.chains, &self.lead);
         let c = &self.config;
         actions
             .par_chunks_mut(env.action_dim())
@@ -743,15 +751,15 @@ impl Controller for TrunkCorrection {
                 let base = s.base_pose();
                 // The feet where they stand, seen from the planned trunk.
                 let to_plan = plan.inverse() * base;
-                let now = ik::feet_in_base(robot, &feet, &s.q);
+                let now = ik::feet_in_base(robot, feet, &s.q);
                 let mut q = s.q.clone();
-                for ((f, chain), p) in feet.iter().zip(&chains).zip(&now) {
+                for ((f, chain), p) in feet.iter().zip(chains).zip(&now) {
                     let goal = (to_plan * Point3::from(*p)).coords;
                     ik::solve_foot(robot, chain, f, &goal, &mut q);
                 }
                 let targets = env.joint_targets(i);
-                for j in 0..legs {
-                    a[j] = (c.gain * (q[j] + lead[j] - targets[j]) / rates[j]) as f32;
+                for (j, lead) in robot.group("legs").zip(lead) {
+                    a[j] = (c.gain * (q[j] + lead - targets[j]) / rates[j]) as f32;
                 }
             });
     }
