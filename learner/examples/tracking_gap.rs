@@ -15,7 +15,8 @@
 //! the trunk toward each command's feet-kept plan let the policy's arm meet the *trunk* class.
 //! `TRUNK_REPLACE=1` drops the policy's own leg actions, so the legs follow the plan alone
 //! (`TRUNK_ON_ARM=1` and `TRUNK_ON_STEP=1` correct on those classes too; by default only on
-//! the *trunk* class). `TRUNK_TRACE=1` prints env 0's trunk against its plan every 0.2 s, with
+//! the *trunk* class; `TRUNK_ARM_GAIN=g` adds the correction's arm part too, the arm heading
+//! for the plan's arm joints at gain g). `TRUNK_TRACE=1` prints env 0's trunk against its plan every 0.2 s, with
 //! its worst foot's slip since the command began. The summary is also given by each command's
 //! kinematic class (`sim_core::task::reach`), with where the trunk ended from its plan.
 //! Last, the reward the training config pays for what was run, per episode (each weighted term
@@ -180,6 +181,10 @@ impl Controller for Diag {
                     let own = if self.legs_replaced { 0.0 } else { a[j] };
                     a[j] = (own + *b * e[j]).clamp(-1.0, 1.0);
                 }
+                // The arm's part, where it has one (`TRUNK_ARM_GAIN`).
+                for j in self.arm.clone().filter(|&j| e[j] != 0.0) {
+                    a[j] = (a[j] + *b * e[j]).clamp(-1.0, 1.0);
+                }
             }
         }
     }
@@ -239,6 +244,7 @@ fn main() -> anyhow::Result<()> {
                 .map_or(Ok(TrunkCorrectionConfig::default().gain), |r| r.parse())?,
             on_step: std::env::var("TRUNK_ON_STEP").is_ok_and(|v| v == "1"),
             on_arm: std::env::var("TRUNK_ON_ARM").is_ok_and(|v| v == "1"),
+            arm_gain: std::env::var("TRUNK_ARM_GAIN").map_or(Ok(0.0), |r| r.parse())?,
         };
         let trunk = TrunkCorrection::new(&env, config).map_err(anyhow::Error::msg)?;
         diag.legs_added.push((Box::new(trunk), b.parse()?));

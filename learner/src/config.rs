@@ -219,9 +219,18 @@ pub struct PpoConfig {
     #[serde(skip_serializing_if = "is_zero_u64")]
     pub imitation_decay_updates: u64,
     /// The robot joint group (`[groups]` in its robot.toml, e.g. `"arm"`) whose actions the
-    /// imitation term fits; the others are left to PPO alone. Unset: every action.
+    /// imitation term fits; the others are left to PPO alone. Unset: every action. Unused
+    /// while `imitation_coef` is 0, so a config that `extends` one with the term on turns it
+    /// off by the coefficient alone (a TOML merge cannot remove the key).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub imitation_joints: Option<String>,
+    /// Train only the actor's first-layer weights that read these observation groups (e.g.
+    /// `["trunk_plan", "arm_plan"]` after `wbc widen` added them), the rest of the actor held
+    /// as it is: an adapter. The adaptive rule then spends its KL budget on the new inputs
+    /// alone, where on every weight its steps are too small to move them. The critic trains
+    /// as usual. Empty (the default, and then absent): the whole actor trains.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub actor_adapter_groups: Vec<sim_core::task::ObsGroup>,
 }
 
 fn is_zero(x: &f64) -> bool {
@@ -262,6 +271,7 @@ impl Default for PpoConfig {
             imitation_coef: 0.0,
             imitation_decay_updates: 0,
             imitation_joints: None,
+            actor_adapter_groups: Vec::new(),
         }
     }
 }
@@ -345,10 +355,6 @@ impl PpoConfig {
                     self.imitation_coef
                 )
             },
-        )?;
-        check(
-            self.imitation_joints.is_none() || self.imitation_coef > 0.0,
-            || "ppo.imitation_joints is set but ppo.imitation_coef is 0 (the term is off)".into(),
         )?;
         Ok(())
     }
@@ -604,8 +610,9 @@ mod tests {
         assert_eq!(TrainConfig::from_json(&on.to_json()).unwrap(), on);
         on.ppo.imitation_coef = -1.0;
         assert!(format!("{}", on.validate().unwrap_err()).contains("ppo.imitation_coef"));
+        // Off by the coefficient alone, whatever the (inherited) joint group says.
         on.ppo.imitation_coef = 0.0;
-        let err = format!("{}", on.validate().unwrap_err());
-        assert!(err.contains("ppo.imitation_joints"), "{err}");
+        on.validate().unwrap();
+        assert_eq!(on.ppo.imitation_weight(100), 0.0);
     }
 }

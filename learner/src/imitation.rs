@@ -328,6 +328,18 @@ pub fn imitate(
                 .into(),
         ));
     }
+    let layout = env.policy_layout();
+    if config.relabels > 0
+        && [ObsGroup::TrunkPlan, ObsGroup::ArmPlan]
+            .iter()
+            .any(|g| layout.offset(*g).is_some())
+    {
+        return Err(Error::Config(
+            "imitation: a relabelled row keeps its own command's plan observation; use \
+             relabels = 0 with observations.trunk_plan or arm_plan"
+                .into(),
+        ));
+    }
     if (policy.obs_dim(), policy.action_dim()) != (od, ad) {
         return Err(Error::Data(format!(
             "policy is {}→{}, the env {od}→{ad}",

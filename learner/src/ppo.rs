@@ -143,7 +143,13 @@ pub struct Ppo {
     critic_params: Vec<(String, Tensor)>,
     /// Rows of the imitation term (`ppo.imitation_coef`).
     anchor: Option<ImitationAnchor>,
+    /// `ppo.actor_adapter_groups`: the index in `actor_params` of the actor's first-layer
+    /// weight and the 0/1 mask of its trainable input columns ([`Ppo::set_actor_adapter`]).
+    adapter: Option<(usize, Tensor)>,
 }
+
+/// The actor's first layer, the one whose input columns an adapter trains.
+const ACTOR_INPUT_WEIGHT: &str = "actor.0.weight";
 
 impl Ppo {
     /// Builds model and optimizer on `config.device` with `config.seed`.
@@ -170,7 +176,40 @@ impl Ppo {
             actor_params,
             critic_params,
             anchor: None,
+            adapter: None,
         })
+    }
+
+    /// Trains only the actor's first-layer weights of the input `columns` from now on
+    /// (`ppo.actor_adapter_groups`, resolved against the run's observation layout by the
+    /// caller); every other actor parameter keeps its value. That layer's Adam moments are
+    /// cleared, so the frozen columns carry no momentum into their first steps.
+    pub fn set_actor_adapter(&mut self, columns: &[usize]) -> Result<()> {
+        let obs_dim = self.model.dims.obs_dim;
+        if columns.is_empty() || columns.iter().any(|&c| c >= obs_dim) {
+            return Err(Error::Config(format!(
+                "ppo.actor_adapter_groups: columns {columns:?} are empty or outside the \
+                 policy's {obs_dim} inputs"
+            )));
+        }
+        let Some(at) = self
+            .actor_params
+            .iter()
+            .position(|(n, _)| n == ACTOR_INPUT_WEIGHT)
+        else {
+            return Err(Error::Config(format!(
+                "ppo.actor_adapter_groups: the actor has no {ACTOR_INPUT_WEIGHT}"
+            )));
+        };
+        let weight = &self.actor_params[at].1;
+        let mut mask = vec![0f32; obs_dim];
+        columns.iter().for_each(|&c| mask[c] = 1.0);
+        let mask = Tensor::from_slice(&mask)
+            .to_device(weight.device())
+            .view([1, obs_dim as i64]);
+        self.optimizer.reset_moments_of(weight);
+        self.adapter = Some((at, mask));
+        Ok(())
     }
 
     /// Gives the imitation term its rows (on the model's device); it must fit the policy.
@@ -374,6 +413,13 @@ impl Ppo {
         let mut n_mb = 0usize;
         let (mut lr_sum, mut lr_max) = (0f64, 0f64);
         let actor_frozen = self.num_updates < cfg.actor_warmup_updates;
+        if !cfg.actor_adapter_groups.is_empty() && self.adapter.is_none() {
+            return Err(Error::Config(
+                "ppo.actor_adapter_groups is set but no adapter was resolved against the \
+                 observation layout (only `wbc train` and the cluster learner do that)"
+                    .into(),
+            ));
+        }
         let lambda = cfg.imitation_weight(self.num_updates);
         let anchor_rows = match (&self.anchor, lambda > 0.0) {
             (Some(a), true) => a.len(),
@@ -453,6 +499,22 @@ impl Ppo {
 
                 self.optimizer.zero_grad();
                 loss.backward();
+                if let Some((at, mask)) = &self.adapter {
+                    // Before the clip, so the norm is the adapter's own.
+                    tch::no_grad(|| {
+                        for (i, (_, p)) in self.actor_params.iter().enumerate() {
+                            let mut g = p.grad();
+                            if !g.defined() {
+                                continue;
+                            }
+                            if i == *at {
+                                let _ = g.g_mul_(mask);
+                            } else {
+                                let _ = g.zero_();
+                            }
+                        }
+                    });
+                }
                 let t3 = Instant::now();
 
                 let (gn_a, gn_c) = if cfg.clip_grad_per_network {
@@ -474,8 +536,13 @@ impl Ppo {
                     },
                     cfg.critic_learning_rate.unwrap_or(self.learning_rate),
                 );
-                self.optimizer
-                    .step_each(|i| if i < n_actor { lr_actor } else { lr_critic });
+                let adapter = self.adapter.as_ref().map(|(at, _)| *at);
+                self.optimizer.step_each(|i| match (i < n_actor, adapter) {
+                    // Zero gradients still move a parameter by its Adam momentum.
+                    (true, Some(at)) if i != at => 0.0,
+                    (true, _) => lr_actor,
+                    (false, _) => lr_critic,
+                });
                 lr_sum += lr_actor;
                 lr_max = lr_max.max(lr_actor);
                 let t4 = Instant::now();
@@ -603,6 +670,85 @@ mod tests {
             Ppo::new(&cfg, dims).is_err(),
             "a zero std in a list is refused"
         );
+    }
+
+    #[test]
+    fn an_actor_adapter_trains_only_its_input_columns() {
+        use crate::storage::{Rollout, RolloutSpec, StepData};
+        use tch::Device;
+        let mut cfg = TrainConfig::default();
+        cfg.model.actor_hidden_dims = vec![8];
+        cfg.model.critic_hidden_dims = vec![8];
+        cfg.ppo.num_steps_per_env = 4;
+        cfg.ppo.actor_warmup_updates = 0;
+        cfg.ppo.actor_adapter_groups = vec![sim_core::task::ObsGroup::TrunkPlan];
+        let dims = ModelDims {
+            obs_dim: 5,
+            critic_obs_dim: 5,
+            action_dim: 2,
+        };
+        let spec = RolloutSpec {
+            num_steps: 4,
+            num_envs: 16,
+            obs_dim: 5,
+            critic_obs_dim: 5,
+            action_dim: 2,
+        };
+        let mut ppo = Ppo::new(&cfg, dims).unwrap();
+        let mut rng = crate::rng::stream(7, crate::rng::Stream::ActionNoise);
+        let mut rollout = Rollout::new(spec, Device::Cpu).unwrap();
+        tch::manual_seed(3);
+        for t in 0..spec.num_steps {
+            let obs = Tensor::randn([16, 5], (Kind::Float, Device::Cpu));
+            let out = ppo.model.policy.act_with_rng(&obs, &mut rng);
+            let step = StepData {
+                critic_obs: obs.shallow_clone(),
+                obs,
+                actions: out.actions,
+                log_prob: out.log_prob,
+                action_mean: out.mean,
+                action_std: out.std,
+                reward: Tensor::randn([16], (Kind::Float, Device::Cpu)),
+                terminated: Tensor::zeros([16], (Kind::Float, Device::Cpu)),
+                truncated: Tensor::zeros([16], (Kind::Float, Device::Cpu)),
+                bootstrap_critic_obs: None,
+            };
+            rollout.write_step(t, 0, &step).unwrap();
+        }
+        rollout
+            .set_last_critic_obs(0, &Tensor::zeros([16, 5], (Kind::Float, Device::Cpu)))
+            .unwrap();
+        // Set in the config but not resolved against a layout: refused, not silently ignored.
+        let err = ppo.update(&rollout).unwrap_err().to_string();
+        assert!(err.contains("actor_adapter_groups"), "{err}");
+        assert!(ppo.set_actor_adapter(&[]).is_err());
+        assert!(ppo.set_actor_adapter(&[5]).is_err(), "past the 5 inputs");
+        ppo.set_actor_adapter(&[3, 4]).unwrap();
+        let snapshot = |p: &Ppo| -> Vec<(String, Tensor)> {
+            p.model
+                .actor_parameters()
+                .into_iter()
+                .chain(p.model.critic_parameters())
+                .map(|(n, t)| (n, t.detach().copy()))
+                .collect()
+        };
+        let before = snapshot(&ppo);
+        for _ in 0..3 {
+            ppo.update(&rollout).unwrap();
+        }
+        let after = snapshot(&ppo);
+        let moved = |a: &Tensor, b: &Tensor| (a - b).abs().max().double_value(&[]) > 0.0;
+        for ((name, b), (_, a)) in before.iter().zip(&after) {
+            if name == ACTOR_INPUT_WEIGHT {
+                // Columns 0..3 are frozen, 3 and 4 train.
+                assert!(!moved(&b.narrow(1, 0, 3), &a.narrow(1, 0, 3)), "{name}");
+                assert!(moved(&b.narrow(1, 3, 2), &a.narrow(1, 3, 2)), "{name}");
+            } else if name.starts_with("critic") {
+                assert!(moved(b, a), "the critic trains as usual: {name}");
+            } else {
+                assert!(!moved(b, a), "{name} is frozen");
+            }
+        }
     }
 
     #[test]

@@ -661,6 +661,11 @@ pub struct TrunkCorrectionConfig {
     pub on_step: bool,
     /// Whether to correct toward the stance on a command the arm alone meets.
     pub on_arm: bool,
+    /// Arm target speed per unit of the arm joints' remaining step to the plan's [1/s]; 0
+    /// (the default): the arm gets zero. The arm is an open chain, so this integrates the
+    /// measured joints' error (its targets lead by whatever sag the load asks), as
+    /// [`ArmCorrection`] does.
+    pub arm_gain: f64,
 }
 
 impl Default for TrunkCorrectionConfig {
@@ -669,17 +674,19 @@ impl Default for TrunkCorrectionConfig {
             gain: 1.0,
             on_step: false,
             on_arm: true,
+            arm_gain: 0.0,
         }
     }
 }
 
 /// The legs' half of a whole-body correction, to add to another controller's target-velocity
 /// actions: each step it solves the legs that would carry the trunk to the env's plan for the
-/// command ([`PoseTrackingEnv::trunk_plan`], so the run's config must have the `trunk_plan`
-/// term on) with every foot kept where it stands, and moves each leg target toward that
+/// command ([`PoseTrackingEnv::trunk_plan`], so the run's config must plan its commands:
+/// `TaskConfig::plans_commands`) with every foot kept where it stands, and moves each leg target toward that
 /// solution plus the standing sag (the target that holds a joint there stands off it by what
 /// the settled stance is off the default one) at `gain` times the remaining step. The arm gets
-/// zero. It is zero where the targets hold the trunk at its plan, so a policy plus it has its
+/// zero, or with `arm_gain` > 0 moves toward the plan's arm joints, so the whole body heads for
+/// the plan's configuration (which meets the command kinematically). It is zero where the targets hold the trunk at its plan, so a policy plus it has its
 /// fixed point nearer the plan than the policy alone; like [`ArmCorrection`] it means nothing
 /// alone. An evaluation-time diagnostic (`examples/tracking_gap.rs`, `TRUNK_MIX`): on top of
 /// the shipped policy it takes 0.3 cm off the mean and adds a point of share (docs/RESULTS.md,
@@ -703,7 +710,8 @@ impl TrunkCorrection {
         let Some(planner) = env.shared.planner.as_ref() else {
             return Err(
                 "the trunk correction follows the env's trunk plan, which it makes only \
-                        with [sim.task.rewards.trunk_plan] on (weight != 0)"
+                        with [sim.task.rewards.trunk_plan] on (weight != 0) or an observation \
+                        group that reads the plan (observations.trunk_plan / arm_plan)"
                     .into(),
             );
         };
@@ -711,6 +719,12 @@ impl TrunkCorrection {
             return Err(format!(
                 "the trunk correction's gain must be finite and > 0, got {}",
                 config.gain
+            ));
+        }
+        if !(config.arm_gain >= 0.0 && config.arm_gain.is_finite()) {
+            return Err(format!(
+                "the trunk correction's arm gain must be finite and >= 0, got {}",
+                config.arm_gain
             ));
         }
         let robot = &env.shared.robot;
@@ -760,6 +774,11 @@ impl Controller for TrunkCorrection {
                 let targets = env.joint_targets(i);
                 for (j, lead) in robot.group("legs").zip(lead) {
                     a[j] = (c.gain * (q[j] + lead - targets[j]) / rates[j]) as f32;
+                }
+                if let (true, Some(plan_q)) = (c.arm_gain > 0.0, env.plan_joints(i)) {
+                    for j in robot.group("arm") {
+                        a[j] = (c.arm_gain * (plan_q[j] - s.q[j]) / rates[j]) as f32;
+                    }
                 }
             });
     }

@@ -1117,6 +1117,87 @@ fn arm_correction_acts_only_near_the_command_and_closes_in() {
 /// the trunk's own stance for a command the arm reaches, a trunk moved toward one it does not;
 /// a robot that stands still is paid the term fully for the first and less for the second.
 #[test]
+fn plan_observations_show_the_trunk_and_arm_the_plan_asks_for() {
+    use sim_core::task::commands::heading_frame;
+    use sim_core::task::reach::Need;
+    let mut config = quiet_task();
+    config.observations.noise = false;
+    config.observations.trunk_plan = true;
+    config.observations.arm_plan = true;
+    // The reward term stays off: the observations alone make the env plan.
+    assert_eq!(config.rewards.trunk_plan.weight, 0.0);
+    let mut env = make_env(&[TerrainKind::Flat], config.clone(), 2);
+    let layout = env.policy_layout().clone();
+    let (tp, ap) = (
+        layout
+            .offset(ObsGroup::TrunkPlan)
+            .expect("trunk_plan group"),
+        layout.offset(ObsGroup::ArmPlan).expect("arm_plan group"),
+    );
+    // Appended after the paper's groups, so `wbc widen` can add them to a trained policy.
+    assert_eq!((ap, layout.dim()), (tp + 6, tp + 12));
+    let s = env.sim(0).state();
+    let reachable = heading_frame(&s.base_pose()).inverse() * s.ee_pose;
+    let far = sim_core::task::reach::past_the_arm(&env.shared.robot, 0.06);
+    env.queue_commands(0, [(0, reachable)]);
+    env.queue_commands(1, [(1, far)]);
+    let actions = vec![0.0f32; 2 * 18];
+    for _ in 0..200 {
+        env.step(&actions);
+        if env.command_id(0) == Some(0) && env.command_id(1) == Some(1) {
+            break;
+        }
+    }
+    assert_eq!(env.trunk_plan_need(0), Some(Need::Arm));
+    assert_eq!(env.trunk_plan_need(1), Some(Need::Trunk));
+    let od = env.obs_dim();
+    let row = |i: usize| env.observations()[i * od..(i + 1) * od].to_vec();
+    for i in 0..2 {
+        let (obs, st) = (row(i), env.sim(i).state());
+        // The trunk group is the plan seen from the trunk: its length is the pose error.
+        let (pos, rot) = pose_error(&st.base_pose(), &env.trunk_plan(i).unwrap());
+        let t = &obs[tp..tp + 6];
+        let norm = |v: &[f32]| v.iter().map(|x| (*x as f64).powi(2)).sum::<f64>().sqrt();
+        assert!((norm(&t[..3]) - pos).abs() < 1e-4, "{t:?} {pos}");
+        assert!((norm(&t[3..]) - rot).abs() < 1e-4, "{t:?} {rot}");
+        // The arm group is the plan's arm joints minus the measured ones.
+        let q = env.plan_joints(i).unwrap();
+        for k in 0..6 {
+            let j = 12 + k;
+            assert!(
+                (obs[ap + k] as f64 - (q[j] - st.q[j])).abs() < 1e-5,
+                "env {i} joint {j}"
+            );
+        }
+    }
+    // Standing with its hand on the target, the robot is on its plan: both groups near zero.
+    let near = row(0);
+    assert!(
+        near[tp..ap + 6].iter().all(|v| v.abs() < 0.1),
+        "{:?}",
+        &near[tp..]
+    );
+    // For the far target the trunk is asked to pitch forward, nose down (a positive rotation
+    // about the trunk's y axis), and the arm to move.
+    let far_row = row(1);
+    assert!(far_row[tp + 4] > 0.05, "{:?}", &far_row[tp..tp + 6]);
+    assert!(
+        far_row[ap..ap + 6].iter().any(|v| v.abs() > 0.05),
+        "{:?}",
+        &far_row[ap..]
+    );
+
+    // Off (the default): neither group, and no plan.
+    let mut off = config;
+    off.observations.trunk_plan = false;
+    off.observations.arm_plan = false;
+    let env = make_env(&[TerrainKind::Flat], off, 1);
+    assert!(env.policy_layout().offset(ObsGroup::TrunkPlan).is_none());
+    assert_eq!(env.policy_layout().dim(), tp);
+    assert!(env.trunk_plan(0).is_none() && env.plan_joints(0).is_none());
+}
+
+#[test]
 fn trunk_plan_keeps_the_stance_for_a_reachable_command_and_moves_it_for_a_far_one() {
     use sim_core::task::commands::heading_frame;
     use sim_core::task::rewards::TERM_NAMES;
@@ -1201,8 +1282,9 @@ fn trunk_plan_keeps_the_stance_for_a_reachable_command_and_moves_it_for_a_far_on
     assert!(!ends.is_empty() && ends.iter().all(|e| e.reward_terms[term] == 0.0));
 }
 
-/// The trunk correction moves only the legs, only on the classes it is set for, and carries a
-/// standing robot's trunk toward its plan; it is refused where there is no plan to follow.
+/// The trunk correction moves only the legs (the arm too, toward the plan's arm joints, with an
+/// arm gain), only on the classes it is set for, and carries a standing robot's trunk toward
+/// its plan; it is refused where there is no plan to follow or at a gain out of range.
 #[test]
 fn trunk_correction_carries_the_trunk_toward_its_plan_with_the_legs_alone() {
     use sim_core::eval::{Controller, TrunkCorrection, TrunkCorrectionConfig};
@@ -1263,6 +1345,45 @@ fn trunk_correction_carries_the_trunk_toward_its_plan_with_the_legs_alone() {
         legs.clone().any(|j| a1[j].abs() > 0.01),
         "no leg correction: {a1:?}"
     );
+    // With an arm gain the arm heads for the plan's arm joints too; still nothing on env 0.
+    let arm_gain = 2.0;
+    let mut whole = TrunkCorrection::new(
+        &env,
+        TrunkCorrectionConfig {
+            on_arm: false,
+            arm_gain,
+            ..TrunkCorrectionConfig::default()
+        },
+    )
+    .unwrap();
+    let mut whole_actions = vec![1.0f32; 2 * ad];
+    whole.act(&env, &mut whole_actions);
+    let (w0, w1) = whole_actions.split_at(ad);
+    assert!(w0.iter().all(|&v| v == 0.0), "an arm command: {w0:?}");
+    assert!(
+        legs.clone().all(|j| w1[j] == a1[j]),
+        "the legs as without it"
+    );
+    let (plan_q, q) = (env.plan_joints(1).unwrap(), &env.sim(1).state().q);
+    let rates = env.max_rates().unwrap();
+    let arm: Vec<usize> = env.shared.robot.group("arm").collect();
+    for &j in &arm {
+        let want = (arm_gain * (plan_q[j] - q[j]) / rates[j]) as f32;
+        assert!(
+            (w1[j] - want).abs() < 1e-6,
+            "arm joint {j}: {} vs {want}",
+            w1[j]
+        );
+    }
+    assert!(
+        arm.iter().any(|&j| w1[j].abs() > 0.01),
+        "no arm correction: {w1:?}"
+    );
+    let negative = TrunkCorrectionConfig {
+        arm_gain: -1.0,
+        ..TrunkCorrectionConfig::default()
+    };
+    assert!(TrunkCorrection::new(&env, negative).is_err());
 
     let from_plan = |env: &PoseTrackingEnv| {
         let (p, r) = pose_error(&env.sim(1).state().base_pose(), &env.trunk_plan(1).unwrap());

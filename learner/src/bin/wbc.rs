@@ -165,6 +165,10 @@ enum Cmd {
         /// `trunk-correction`: leg target speed per unit of remaining joint step [1/s].
         #[arg(long, default_value_t = 1.0)]
         trunk_gain: f64,
+        /// `trunk-correction`: arm target speed per unit of the arm's remaining joint step to
+        /// the plan's arm [1/s]; 0: the correction leaves the arm alone.
+        #[arg(long, default_value_t = 0.0)]
+        trunk_arm_gain: f64,
         /// Keep this many of the newest labelled rows nearer than --near-distance in the run
         /// directory (imitation_near.safetensors, ~300 B a row): the rows of the imitation
         /// term `ppo.imitation_coef` adds beside PPO's loss. 0: write none.
@@ -790,6 +794,7 @@ fn main() -> Result<()> {
             correction_gain,
             correction_radius,
             trunk_gain,
+            trunk_arm_gain,
             anchor_rows,
         } => {
             let config = load_config(&run)?;
@@ -817,6 +822,7 @@ fn main() -> Result<()> {
                 },
                 trunk: sim_core::eval::TrunkCorrectionConfig {
                     gain: trunk_gain,
+                    arm_gain: trunk_arm_gain,
                     ..Default::default()
                 },
             };

@@ -286,6 +286,7 @@ mod tests {
                 .unwrap_or_else(|e| panic!("{e}"))
         };
         use sim_core::task::config::{ActionMode, CommandMode, TrackingKernel};
+        use sim_core::task::ObsGroup;
         let mut expect = train.clone();
         expect.sim.task.rewards.tracking_kernel = TrackingKernel::PositionOrientation;
         expect.sim.task.rewards.tracking.sigma = 0.15;
@@ -337,6 +338,45 @@ mod tests {
         assert_eq!(
             RunConfig::from_file(&root.join("finetune/imitation_arm_still.toml")).unwrap(),
             expect
+        );
+        // The shipped policy was trained with this one (its run directory and length aside).
+        let shipped =
+            RunConfig::from_file(&root.join("../assets/policies/default/checkpoint/config.toml"))
+                .unwrap();
+        let (s, e) = (&shipped.train, &expect.train);
+        assert_eq!(
+            (&shipped.sim, &s.model, &s.ppo),
+            (&expect.sim, &e.model, &e.ppo)
+        );
+        // Session 31: the whole-body plan in the policy's observation, from the shipped run.
+        let mut plan = expect.clone();
+        let task = &mut plan.sim.task;
+        (task.observations.trunk_plan, task.observations.arm_plan) = (true, true);
+        task.rewards.tracking.sigma = 0.05;
+        task.rewards.initial_leg_joints.weight = 0.0;
+        task.rewards.base_motion.weight = 0.0;
+        (
+            task.rewards.trunk_plan.weight,
+            task.rewards.trunk_plan.sigma,
+        ) = (4.0, 0.2);
+        plan.train.model.noise_std_override = Some(crate::config::NoiseStd::PerAction(
+            [vec![0.3; 12], vec![0.1; 6]].concat(),
+        ));
+        plan.train.ppo.lr_min = 1e-8;
+        plan.train.ppo.imitation_coef = 0.0;
+        assert_eq!(
+            RunConfig::from_file(&root.join("finetune/plan_obs.toml")).unwrap(),
+            plan
+        );
+        plan.train.ppo.actor_adapter_groups = vec![ObsGroup::TrunkPlan, ObsGroup::ArmPlan];
+        assert_eq!(
+            RunConfig::from_file(&root.join("finetune/plan_obs_adapter.toml")).unwrap(),
+            plan
+        );
+        plan.train.ppo.desired_kl = 0.03;
+        assert_eq!(
+            RunConfig::from_file(&root.join("finetune/plan_obs_adapter_kl.toml")).unwrap(),
+            plan
         );
         let mut expect = train.clone();
         let ActionMode::TargetVelocity { max_rate, .. } = train.sim.task.action_mode else {
@@ -393,7 +433,7 @@ mod tests {
         );
         assert_eq!(
             std::fs::read_dir(root.join("finetune")).unwrap().count(),
-            14,
+            17,
             "a new fine-tune config needs its line here"
         );
     }

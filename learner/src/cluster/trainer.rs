@@ -111,6 +111,29 @@ impl Trainer {
             )));
         }
         ppo.apply_noise_std_override()?;
+        let adapter = &config.train.ppo.actor_adapter_groups;
+        if !adapter.is_empty() {
+            let (layout, _, _) = super::layouts_of(&config).map_err(Error::Config)?;
+            let mut columns = Vec::new();
+            for &group in adapter {
+                let (Some(at), Some(&(_, n))) = (
+                    layout.offset(group),
+                    layout.groups.iter().find(|g| g.0 == group),
+                ) else {
+                    return Err(Error::Config(format!(
+                        "ppo.actor_adapter_groups: the policy observes no {group:?} group \
+                         (turn it on in [sim.task.observations])"
+                    )));
+                };
+                columns.extend(at..at + n);
+            }
+            ppo.set_actor_adapter(&columns)?;
+            tracing::info!(
+                ?adapter,
+                ?columns,
+                "only the actor's inputs of these groups train"
+            );
+        }
         if config.train.ppo.imitation_coef > 0.0 {
             // The group first: a config error should not wait for a large file to load.
             let columns = config

@@ -188,6 +188,14 @@ pub struct ObservationConfig {
     /// far from it (the raw error is kept). Off (absent) in the paper's layout.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub near_keypoint_error: Option<f64>,
+    /// Adds the `trunk_plan` group: where the command's feet-kept plan puts the trunk
+    /// (`ReachSolver::plan`), in the trunk's frame. Not in the paper (off, and then absent).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub trunk_plan: bool,
+    /// Adds the `arm_plan` group: the plan's arm joints minus the measured ones. Not in the
+    /// paper (off, and then absent).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub arm_plan: bool,
 }
 
 impl Default for ObservationConfig {
@@ -202,6 +210,8 @@ impl Default for ObservationConfig {
             noise_joint_vel: 1.5,
             privileged_critic: false,
             near_keypoint_error: None,
+            trunk_plan: false,
+            arm_plan: false,
         }
     }
 }
@@ -372,6 +382,14 @@ impl Default for CurriculumConfig {
 }
 
 impl TaskConfig {
+    /// Whether each command needs a whole-body plan: for the `trunk_plan` reward term or for
+    /// an observation group that reads the plan.
+    pub fn plans_commands(&self) -> bool {
+        self.rewards.trunk_plan.weight != 0.0
+            || self.observations.trunk_plan
+            || self.observations.arm_plan
+    }
+
     /// Checks the values a typo could make meaningless; the error names the field.
     pub fn validate(&self) -> Result<(), String> {
         let positive = [
@@ -497,5 +515,22 @@ mod tests {
             let e = c.validate().unwrap_err();
             assert!(e.contains("trunk_plan.sigma"), "{e}");
         }
+    }
+
+    #[test]
+    fn plan_observations_are_serialised_only_when_on_and_make_the_env_plan() {
+        let mut c = TaskConfig::default();
+        assert!(!c.plans_commands());
+        let off = toml::to_string(&c.observations).unwrap();
+        assert!(!off.contains("plan"), "{off}");
+        c.observations.arm_plan = true;
+        assert!(c.plans_commands());
+        let on = toml::to_string(&c.observations).unwrap();
+        assert!(
+            on.contains("arm_plan = true") && !on.contains("trunk_plan"),
+            "{on}"
+        );
+        let back: ObservationConfig = toml::from_str(&on).unwrap();
+        assert_eq!(back, c.observations);
     }
 }

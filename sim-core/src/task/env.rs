@@ -90,7 +90,8 @@ pub struct WindowMeans {
     pub last_pos: f64,
     pub last_ori_deg: f64,
     /// The trunk's distance from the command's planned trunk pose at the window's last step,
-    /// position [m] and orientation [deg]; `None` when the env plans none (`trunk_plan` off).
+    /// position [m] and orientation [deg]; `None` when the env plans none
+    /// (`TaskConfig::plans_commands`).
     pub trunk_plan_last: Option<(f64, f64)>,
 }
 
@@ -166,9 +167,11 @@ struct TaskState {
     col: usize,
     target: Isometry3<f64>,
     target_kp: [Point3<f64>; 3],
-    /// What the command needs and the trunk pose planned for it (env world), when the
-    /// `trunk_plan` term is on.
+    /// What the command needs and the trunk pose planned for it (env world), when the env
+    /// plans commands (`TaskConfig::plans_commands`).
     trunk_plan: Option<(Need, Isometry3<f64>)>,
+    /// The plan's joints (policy order), beside `trunk_plan`.
+    plan_q: Vec<f64>,
     best: [f64; 3],
     action: Vec<f64>,
     prev_action: Vec<f64>,
@@ -215,8 +218,8 @@ pub struct Shared {
     pub policy_layout: ObsLayout,
     pub critic_layout: ObsLayout,
     d: Derived,
-    /// Plans each command's trunk pose for the `trunk_plan` reward term; `None` while the term
-    /// is off, so the solves cost nothing then.
+    /// Plans each command's whole-body pose for the `trunk_plan` reward term and the plan
+    /// observations; `None` while all are off, so the solves cost nothing then.
     pub(crate) planner: Option<ReachSolver>,
 }
 
@@ -295,6 +298,13 @@ impl PoseTrackingEnv {
             legs: robot.group("legs"),
             ee: (ee.body, ee.pose),
         };
+        if config.observations.arm_plan && robot.group("arm") != (nj.saturating_sub(6)..nj) {
+            return Err(format!(
+                "observations.arm_plan reads the arm as the last six joints, but this robot's \
+                 arm group is {:?} of {nj}",
+                robot.group("arm")
+            ));
+        }
         let policy_layout = ObsLayout::policy(&config.observations, nj);
         let critic_layout = ObsLayout::critic(&config.observations, nj, robot.feet.len());
         let num_cols = terrain.num_cols();
@@ -325,6 +335,7 @@ impl PoseTrackingEnv {
                 target: Isometry3::identity(),
                 target_kp: [Point3::origin(); 3],
                 trunk_plan: None,
+                plan_q: Vec::new(),
                 best: [f64::INFINITY; 3],
                 action: vec![0.0; nj],
                 prev_action: vec![0.0; nj],
@@ -355,7 +366,7 @@ impl PoseTrackingEnv {
             })
             .collect();
         let (po, co) = (policy_layout.dim(), critic_layout.dim());
-        let planner = (config.rewards.trunk_plan.weight != 0.0).then(|| {
+        let planner = config.plans_commands().then(|| {
             let stance = crate::env::standing_posture(&robot, &physics, 2.0);
             ReachSolver::with_stance(robot.clone(), &config.commands, stance)
         });
@@ -598,16 +609,22 @@ impl PoseTrackingEnv {
         self.tasks[i].queue.extend(commands);
     }
 
-    /// The trunk pose (env world) planned for env `i`'s command; `None` while the
-    /// `trunk_plan` term is off.
+    /// The trunk pose (env world) planned for env `i`'s command; `None` while the env plans
+    /// no commands (`TaskConfig::plans_commands`).
     pub fn trunk_plan(&self, i: usize) -> Option<Isometry3<f64>> {
         self.tasks[i].trunk_plan.map(|(_, pose)| pose)
     }
 
     /// What env `i`'s command needs of a robot that keeps its feet where they stood when it
-    /// was drawn (`None` while the `trunk_plan` term is off): the plan's class.
+    /// was drawn (`None` while the env plans no commands): the plan's class.
     pub fn trunk_plan_need(&self, i: usize) -> Option<Need> {
         self.tasks[i].trunk_plan.map(|(need, _)| need)
+    }
+
+    /// The joints (policy order) of env `i`'s plan; `None` while the env plans no commands.
+    pub fn plan_joints(&self, i: usize) -> Option<&[f64]> {
+        let t = &self.tasks[i];
+        t.trunk_plan.map(|_| t.plan_q.as_slice())
     }
 
     /// Commands still queued for env `i`.
@@ -669,8 +686,10 @@ fn new_command(ctx: &Ctx, sim: &RobotSim, task: &mut TaskState, rng: &mut ChaCha
     // step; it is a world pose, as the target is, and so stays valid while the feet do.
     task.trunk_plan = ctx.planner.as_ref().map(|p| {
         let stance = p.stance_frame(&base, &s.q);
-        let (need, delta) = p.plan(&(stance.inverse() * target));
-        (need, stance * delta)
+        let plan = p.plan(&(stance.inverse() * target));
+        task.plan_q.clear();
+        task.plan_q.extend_from_slice(&plan.q);
+        (plan.need, stance * plan.trunk)
     });
     task.target = target;
     task.target_kp = keypoints(&target, ctx.d.side);
@@ -732,6 +751,10 @@ fn observe(
         added_mass: task.added_mass,
         terrain_level: task.level as f64 / ctx.terrain.num_levels() as f64,
         near_keypoint_scale: ctx.config.observations.near_keypoint_error.unwrap_or(0.0),
+        plan: task
+            .trunk_plan
+            .as_ref()
+            .map(|(_, trunk)| (trunk, task.plan_q.as_slice())),
     };
     let oc = &ctx.config.observations;
     let a = build(

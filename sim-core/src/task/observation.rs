@@ -2,7 +2,7 @@
 //! robot state. The layout travels in the exported policy's manifest, so deployment builds the
 //! same vector index by index.
 
-use nalgebra::{Point3, UnitQuaternion};
+use nalgebra::{Isometry3, Point3, UnitQuaternion};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
@@ -29,6 +29,11 @@ pub enum ObsGroup {
     /// `KeypointError`'s vectors each divided by their length plus
     /// `ObservationConfig::near_keypoint_error` (see [`keypoint_error_near`]).
     KeypointErrorNear,
+    /// Where the command's feet-kept plan puts the trunk, in the trunk's frame: position [m]
+    /// then rotation vector [rad] (zeros on the plan).
+    TrunkPlan,
+    /// The plan's arm joints minus the measured ones [rad].
+    ArmPlan,
     /// Privileged (critic only): added end-effector mass [kg].
     AddedMass,
     /// Privileged (critic only): normal force per foot [N / 100].
@@ -58,6 +63,12 @@ impl ObsLayout {
         if config.near_keypoint_error.is_some() {
             groups.push((ObsGroup::KeypointErrorNear, 9));
         }
+        if config.trunk_plan {
+            groups.push((ObsGroup::TrunkPlan, 6));
+        }
+        if config.arm_plan {
+            groups.push((ObsGroup::ArmPlan, num_arm_joints(num_joints)));
+        }
         Self { groups }
     }
 
@@ -85,6 +96,23 @@ impl ObsLayout {
             at += n;
         }
         None
+    }
+}
+
+/// The arm's joints are the policy order's last six (legs first, then arm; the env refuses
+/// `arm_plan` on a robot whose arm group is not).
+fn num_arm_joints(num_joints: usize) -> usize {
+    num_joints.min(6)
+}
+
+/// The `TrunkPlan` group: `plan` (a world pose) seen from the trunk at `base`, as position
+/// then rotation vector, into `out[..6]`.
+pub fn trunk_plan(base: &Isometry3<f64>, plan: &Isometry3<f64>, out: &mut [f32]) {
+    let rel = base.inverse() * plan;
+    let r = rel.rotation.scaled_axis();
+    for i in 0..3 {
+        out[i] = rel.translation.vector[i] as f32;
+        out[3 + i] = r[i] as f32;
     }
 }
 
@@ -125,6 +153,9 @@ pub struct ObsInputs<'a> {
     pub terrain_level: f64,
     /// `ObservationConfig::near_keypoint_error` (read only by `KeypointErrorNear`).
     pub near_keypoint_scale: f64,
+    /// The command's plan: the trunk's world pose and the joints (policy order), read by
+    /// `TrunkPlan` and `ArmPlan`; `None` (zeros written) where the env plans none.
+    pub plan: Option<(&'a Isometry3<f64>, &'a [f64])>,
 }
 
 /// Writes the observation into `out` (length `layout.dim()`); adds uniform noise when `noise`
@@ -165,6 +196,17 @@ pub fn build<R: Rng>(
                 keypoint_error(&base_inv, inp.ee_keypoints, inp.target_keypoints, dst);
                 keypoint_error_near(inp.near_keypoint_scale, dst);
             }
+            ObsGroup::TrunkPlan => match inp.plan {
+                Some((trunk, _)) => trunk_plan(&s.base_pose(), trunk, dst),
+                None => dst.fill(0.0),
+            },
+            ObsGroup::ArmPlan => match inp.plan {
+                Some((_, q)) => {
+                    let from = q.len() - n;
+                    (0..n).for_each(|i| put(i, q[from + i] - s.q[from + i]))
+                }
+                None => dst.fill(0.0),
+            },
             ObsGroup::AddedMass => put(0, inp.added_mass),
             ObsGroup::FootForces => (0..n).for_each(|i| put(i, s.foot_force[i] / 100.0)),
             ObsGroup::TerrainLevel => put(0, inp.terrain_level),

@@ -47,6 +47,17 @@ pub const FOOT_TOLERANCE: f64 = 0.01;
 const KNEE_RADIUS: f64 = 0.071;
 const FOOT_RADIUS: f64 = 0.031455;
 
+/// A command's whole-body plan with the feet kept where they stand ([`ReachSolver::plan`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plan {
+    pub need: Need,
+    /// The trunk's displacement from the stance.
+    pub trunk: Isometry3<f64>,
+    /// The joints of the solve, policy order: the arm-only solve's for an *arm* command (legs
+    /// at the stance), else the feet-kept solve's.
+    pub q: Vec<f64>,
+}
+
 /// What meeting a command takes, feet kept.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -240,13 +251,13 @@ impl ReachSolver {
         (arm, q)
     }
 
-    /// The feet-kept solve from `start`: its residual, the lowest knee's clearance [m] and
-    /// the trunk's displacement δ from its stance.
+    /// The feet-kept solve from `start`: its residual, the lowest knee's clearance [m],
+    /// the trunk's displacement δ from its stance and the solve's joints.
     fn feet_kept(
         &self,
         target: &Isometry3<f64>,
         start: Vec<f64>,
-    ) -> (Residual, f64, Isometry3<f64>) {
+    ) -> (Residual, f64, Isometry3<f64>, Vec<f64>) {
         let robot = &*self.robot;
         let mut q = start;
         let (delta, foot_miss) = ik::solve_feet_kept(robot, target, &mut q, &self.wide);
@@ -256,7 +267,7 @@ impl ReachSolver {
             .iter()
             .map(|p| (delta * Point3::from(*p)).z - self.ground - KNEE_RADIUS)
             .fold(f64::INFINITY, f64::min);
-        (kept, clearance, delta)
+        (kept, clearance, delta, q)
     }
 
     /// The pose of the nominal base frame (the frame the solves take targets in) for a robot
@@ -271,22 +282,30 @@ impl ReachSolver {
         super::commands::heading_frame(&ik::fit_rigid(&self.stance, &feet))
     }
 
-    /// What `target` (nominal base frame) needs and the trunk pose that meets it, as the
-    /// displacement of the trunk from its stance: the identity where the arm alone meets it,
-    /// else the feet-kept solve's trunk (for a *step* command, the best it found: the trunk
-    /// leaning as far toward the target as the feet allow).
-    pub fn plan(&self, target: &Isometry3<f64>) -> (Need, Isometry3<f64>) {
+    /// What `target` (nominal base frame) needs and the whole-body pose that meets it: the
+    /// trunk as its displacement from the stance (the identity where the arm alone meets it,
+    /// else the feet-kept solve's trunk; for a *step* command, the best it found: the trunk
+    /// leaning as far toward the target as the feet allow) and the joints of that solve.
+    pub fn plan(&self, target: &Isometry3<f64>) -> Plan {
         let (arm, start) = self.arm_only(target);
         if arm.meets() {
-            return (Need::Arm, Isometry3::identity());
+            return Plan {
+                need: Need::Arm,
+                trunk: Isometry3::identity(),
+                q: start,
+            };
         }
-        let (kept, clearance, delta) = self.feet_kept(target, start);
-        (kept_need(&kept, clearance), delta)
+        let (kept, clearance, trunk, q) = self.feet_kept(target, start);
+        Plan {
+            need: kept_need(&kept, clearance),
+            trunk,
+            q,
+        }
     }
 
     /// What `target` needs, with only the solves that decide it.
     pub fn need(&self, target: &Isometry3<f64>) -> Need {
-        self.plan(target).0
+        self.plan(target).need
     }
 
     /// Every solve for one target (heading frame of the default stance).
@@ -294,7 +313,7 @@ impl ReachSolver {
         let (arm, start) = self.arm_only(target);
         let expert = self.whole_body(target, &self.expert, &start);
         let wide = self.whole_body(target, &self.wide, &start);
-        let (kept, kept_knee_clearance, _) = self.feet_kept(target, start);
+        let (kept, kept_knee_clearance, ..) = self.feet_kept(target, start);
         Reach {
             arm,
             expert,
@@ -424,15 +443,23 @@ mod tests {
 
         // A target 6 cm past the arm stretched forward: the planned trunk carries the arm there.
         let target = past_the_arm(&robot, 0.06);
-        let (need, delta) = solver.plan(&target);
-        assert_eq!(need, Need::Trunk);
+        let plan = solver.plan(&target);
+        let delta = plan.trunk;
+        assert_eq!(plan.need, Need::Trunk);
         // Mostly by pitching the trunk forward, nose down: the arm's mount is high above it.
         assert!(
             delta.translation.vector.norm() + delta.rotation.angle() > 0.1,
             "{delta:?}"
         );
         assert!((delta.rotation * Vector3::x()).z < -0.1, "{delta:?}");
-        let (need, delta) = solver.plan(&ik::ee_in_base(&robot, &q0));
-        assert_eq!((need, delta), (Need::Arm, Isometry3::identity()));
+        let plan = solver.plan(&ik::ee_in_base(&robot, &q0));
+        assert_eq!((plan.need, plan.trunk), (Need::Arm, Isometry3::identity()));
+        // The arm-only solve of the arm's own pose leaves the arm where it is.
+        let arm: Vec<usize> = robot.group("arm").collect();
+        assert!(
+            arm.iter().all(|&j| (plan.q[j] - q0[j]).abs() < 1e-3),
+            "{:?}",
+            plan.q
+        );
     }
 }
