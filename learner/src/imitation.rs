@@ -24,6 +24,9 @@
 //! An expert that corrects ([`Relabel::corrects`], e.g. `sim_core::eval::ArmCorrection`)
 //! makes it a residual step: every label is the policy's own action plus the expert's, so the
 //! policy is taught only where the correction is non-zero and keeps the rest of what it knew.
+//! "Own" is the policy as `imitate` was given it, in every round: labels built on the policy
+//! being fitted would teach the correction again on top of the last round's, so that N rounds
+//! taught N times the correction.
 
 use std::time::Instant;
 
@@ -364,6 +367,9 @@ pub fn imitate(
     let mut labels = vec![0f32; n * ad];
     let mut executed = vec![0f32; n * ad];
     let mut own = vec![0f32; n * ad];
+    // A residual teacher's base: the policy as given, frozen (see the module doc).
+    let base = corrects.then(|| policy.detached_copy());
+    let mut base_own = vec![0f32; if corrects { n * ad } else { 0 }];
     let mut noise = vec![0f32; n * ad];
     let (mut other_obs, mut other_label) = (vec![0f32; od], vec![0f32; ad]);
     let mut env_steps = 0u64;
@@ -394,11 +400,16 @@ pub fn imitate(
                 .to_kind(Kind::Float)
                 .contiguous()
                 .copy_data(&mut own, n * ad);
-            if corrects {
-                // A residual step: the teacher is the policy plus the correction. Not clipped
-                // here: the env clips what it executes, and a regeared policy's mean lies
-                // beyond the clip by design, which a clipped label would pull back in.
-                for (l, &o) in labels.iter_mut().zip(&own) {
+            if let Some(base) = &base {
+                // A residual step: the teacher is the starting policy plus the correction. Not
+                // clipped here: the env clips what it executes, and a regeared policy's mean
+                // lies beyond the clip by design, which a clipped label would pull back in.
+                base.act_inference(&obs_t)
+                    .to_device(Device::Cpu)
+                    .to_kind(Kind::Float)
+                    .contiguous()
+                    .copy_data(&mut base_own, n * ad);
+                for (l, &o) in labels.iter_mut().zip(&base_own) {
                     *l += o;
                 }
             }

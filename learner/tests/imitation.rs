@@ -301,6 +301,22 @@ fn a_correcting_expert_moves_the_policy_by_its_correction_only() {
         "the uncorrected columns moved by up to {others}"
     );
 
+    // Over three rounds the teacher stays the starting policy plus 0.2. Fitted to it in round
+    // 0, the policy already matches it on round 1's and 2's new states; a teacher built on the
+    // policy being fitted would be 0.2 off again each round (MSE 0.04 / ad, as in round 0).
+    let (mut env3, model3, _, _) = probed(n, 7);
+    let three = ImitationConfig {
+        rounds: 3,
+        ..c.clone()
+    };
+    let stats = imitate(&mut env3, &mut nudge, &model3.policy, &three, |_| {})
+        .unwrap()
+        .rounds;
+    assert!(stats[0].mse_new_states > 0.01 / ad as f64, "{stats:?}");
+    for later in &stats[1..] {
+        assert!(later.mse_new_states < 0.002 / ad as f64, "{stats:?}");
+    }
+
     // Relabelled rows have no own action to add to.
     let relabelled = ImitationConfig { relabels: 2, ..c };
     let err = imitate(&mut env, &mut nudge, &model.policy, &relabelled, |_| {})
