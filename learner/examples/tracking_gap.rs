@@ -16,9 +16,10 @@
 //! `TRUNK_REPLACE=1` drops the policy's own leg actions, so the legs follow the plan alone
 //! (`TRUNK_ON_ARM=1` and `TRUNK_ON_STEP=1` correct on those classes too; by default only on
 //! the *trunk* class; `TRUNK_ARM_GAIN=g` adds the correction's arm part too, the arm heading
-//! for the plan's arm joints at gain g). `TRUNK_TRACE=1` prints env 0's trunk against its plan every 0.2 s, with
-//! its worst foot's slip since the command began. The summary is also given by each command's
-//! kinematic class (`sim_core::task::reach`), with where the trunk ended from its plan.
+//! for the plan's arm joints at gain g). `TRUNK_TRACE=1` prints env 0's trunk against its plan
+//! every 0.2 s, with its worst foot's slip since the command began. The summary is also given
+//! by each command's kinematic class (`sim_core::task::reach`), with where the trunk ended from
+//! its plan.
 //! Last, the reward the training config pays for what was run, per episode (each weighted term
 //! and the total, over the episodes that ended): whether a change that tracks better is also
 //! one the reward prefers.

@@ -367,9 +367,10 @@ pub fn imitate(
     let mut labels = vec![0f32; n * ad];
     let mut executed = vec![0f32; n * ad];
     let mut own = vec![0f32; n * ad];
-    // A residual teacher's base: the policy as given, frozen (see the module doc).
-    let base = corrects.then(|| policy.detached_copy());
-    let mut base_own = vec![0f32; if corrects { n * ad } else { 0 }];
+    // A residual teacher's base after round 0: the policy as given, frozen (see the module
+    // doc). In round 0 the policy is still that one, so its own action serves.
+    let base = (corrects && config.rounds > 1).then(|| policy.detached_copy());
+    let mut base_own = vec![0f32; if base.is_some() { n * ad } else { 0 }];
     let mut noise = vec![0f32; n * ad];
     let (mut other_obs, mut other_label) = (vec![0f32; od], vec![0f32; ad]);
     let mut env_steps = 0u64;
@@ -400,16 +401,22 @@ pub fn imitate(
                 .to_kind(Kind::Float)
                 .contiguous()
                 .copy_data(&mut own, n * ad);
-            if let Some(base) = &base {
+            if corrects {
                 // A residual step: the teacher is the starting policy plus the correction. Not
                 // clipped here: the env clips what it executes, and a regeared policy's mean
                 // lies beyond the clip by design, which a clipped label would pull back in.
-                base.act_inference(&obs_t)
-                    .to_device(Device::Cpu)
-                    .to_kind(Kind::Float)
-                    .contiguous()
-                    .copy_data(&mut base_own, n * ad);
-                for (l, &o) in labels.iter_mut().zip(&base_own) {
+                let from = match &base {
+                    Some(base) if round > 0 => {
+                        base.act_inference(&obs_t)
+                            .to_device(Device::Cpu)
+                            .to_kind(Kind::Float)
+                            .contiguous()
+                            .copy_data(&mut base_own, n * ad);
+                        &base_own
+                    }
+                    _ => &own,
+                };
+                for (l, &o) in labels.iter_mut().zip(from) {
                     *l += o;
                 }
             }

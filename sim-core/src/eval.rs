@@ -682,12 +682,13 @@ impl Default for TrunkCorrectionConfig {
 /// The legs' half of a whole-body correction, to add to another controller's target-velocity
 /// actions: each step it solves the legs that would carry the trunk to the env's plan for the
 /// command ([`PoseTrackingEnv::trunk_plan`], so the run's config must plan its commands:
-/// `TaskConfig::plans_commands`) with every foot kept where it stands, and moves each leg target toward that
-/// solution plus the standing sag (the target that holds a joint there stands off it by what
-/// the settled stance is off the default one) at `gain` times the remaining step. The arm gets
-/// zero, or with `arm_gain` > 0 moves toward the plan's arm joints, so the whole body heads for
-/// the plan's configuration (which meets the command kinematically). It is zero where the targets hold the trunk at its plan, so a policy plus it has its
-/// fixed point nearer the plan than the policy alone; like [`ArmCorrection`] it means nothing
+/// `TaskConfig::plans_commands`) with every foot kept where it stands, and moves each leg
+/// target toward that solution plus the standing sag (the target that holds a joint there
+/// stands off it by what the settled stance is off the default one) at `gain` times the
+/// remaining step. The arm gets zero, or with `arm_gain` > 0 moves toward the plan's arm
+/// joints, so the whole body heads for the plan's configuration (which meets the command
+/// kinematically). It is zero where the targets hold the trunk at its plan, so a policy plus
+/// it has its fixed point nearer the plan than the policy alone; like [`ArmCorrection`] it means nothing
 /// alone. An evaluation-time diagnostic (`examples/tracking_gap.rs`, `TRUNK_MIX`): on top of
 /// the shipped policy it takes 0.3 cm off the mean and adds a point of share (docs/RESULTS.md,
 /// session 30); driving the legs with it alone tips the robot over.

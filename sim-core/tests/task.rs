@@ -1136,6 +1136,7 @@ fn plan_observations_show_the_trunk_and_arm_the_plan_asks_for() {
     );
     // Appended after the paper's groups, so `wbc widen` can add them to a trained policy.
     assert_eq!((ap, layout.dim()), (tp + 6, tp + 12));
+    assert_eq!(layout.columns(ObsGroup::ArmPlan), Some(ap..ap + 6));
     let s = env.sim(0).state();
     let reachable = heading_frame(&s.base_pose()).inverse() * s.ee_pose;
     let far = sim_core::task::reach::past_the_arm(&env.shared.robot, 0.06);

@@ -116,16 +116,13 @@ impl Trainer {
             let (layout, _, _) = super::layouts_of(&config).map_err(Error::Config)?;
             let mut columns = Vec::new();
             for &group in adapter {
-                let (Some(at), Some(&(_, n))) = (
-                    layout.offset(group),
-                    layout.groups.iter().find(|g| g.0 == group),
-                ) else {
+                let Some(of_group) = layout.columns(group) else {
                     return Err(Error::Config(format!(
                         "ppo.actor_adapter_groups: the policy observes no {group:?} group \
                          (turn it on in [sim.task.observations])"
                     )));
                 };
-                columns.extend(at..at + n);
+                columns.extend(of_group);
             }
             ppo.set_actor_adapter(&columns)?;
             tracing::info!(

@@ -88,10 +88,15 @@ impl ObsLayout {
 
     /// Offset of a group in the vector, if present.
     pub fn offset(&self, group: ObsGroup) -> Option<usize> {
+        self.columns(group).map(|c| c.start)
+    }
+
+    /// The columns a group takes in the vector, if present.
+    pub fn columns(&self, group: ObsGroup) -> Option<std::ops::Range<usize>> {
         let mut at = 0;
         for &(g, n) in &self.groups {
             if g == group {
-                return Some(at);
+                return Some(at..at + n);
             }
             at += n;
         }
