@@ -6,6 +6,7 @@ use anyhow::Result;
 use learner::model::Policy;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use sim_core::eval::ArmDriver;
 use sim_core::task::rewards::TERM_NAMES;
 use sim_core::task::{EpisodeEnd, PoseTrackingEnv};
 use tch::{Device, Tensor};
@@ -19,6 +20,9 @@ pub struct Collector {
     chunk: Chunk,
     /// One step's actions for the env (`[num_envs × action_dim]`), reused across steps.
     actions: Vec<f32>,
+    /// `train.arm_driver = "arm-rate"`: the arm's executed actions are the expert's, while
+    /// the chunk keeps the policy's samples (their log-probabilities are what PPO reweights).
+    arm_driver: Option<ArmDriver>,
 }
 
 impl Collector {
@@ -30,7 +34,13 @@ impl Collector {
             rng: ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_AC70),
             chunk: Chunk::zeros(layout, actor_id, 0, 0),
             actions: vec![0f32; layout.num_envs * layout.action_dim],
+            arm_driver: None,
         }
+    }
+
+    /// From now on the arm is moved by `driver`, not by the policy ([`ArmDriver`]).
+    pub fn drive_arm_with(&mut self, driver: ArmDriver) {
+        self.arm_driver = Some(driver);
     }
 
     /// Collects one chunk with `policy` (version `version`) into the reused buffer and lends it
@@ -61,6 +71,9 @@ impl Collector {
             let out = policy.act_with_rng(&obs, &mut self.rng);
             out.actions.copy_data(actions, n * ad);
             c.actions[t * n * ad..(t + 1) * n * ad].copy_from_slice(actions);
+            if let Some(driver) = &mut self.arm_driver {
+                driver.drive(env, actions);
+            }
             out.log_prob
                 .copy_data(&mut c.log_probs[t * n..(t + 1) * n], n);
             out.mean

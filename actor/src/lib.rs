@@ -214,6 +214,9 @@ async fn session(
     });
 
     let mut collector = Collector::new(layout, reg.actor_id, reg.seed_base);
+    if config.train.arm_driver == learner::config::ArmDriverKind::ArmRate {
+        collector.drive_arm_with(sim_core::eval::ArmDriver::new(&env));
+    }
     let max_part = reg.max_part_bytes.max(64 << 10) as usize;
     let sync = reg.max_policy_lag == 0;
     let mut used_version = 0u64;

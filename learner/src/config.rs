@@ -418,6 +418,28 @@ pub struct TrainConfig {
     pub model: ModelConfig,
     pub ppo: PpoConfig,
     pub runner: RunnerConfig,
+    /// Who moves the arm while actors collect: the policy (the default, and then absent from
+    /// the serialised config), or the resolved-rate arm expert (`"arm-rate"`,
+    /// `sim_core::eval::ArmDriver`). With the expert, the policy's arm actions are still
+    /// sampled and stored, but not executed: their advantage is uncorrelated with them, so
+    /// PPO trains the legs against an arm that closes the hand's error itself.
+    #[serde(skip_serializing_if = "ArmDriverKind::is_policy")]
+    pub arm_driver: ArmDriverKind,
+}
+
+/// [`TrainConfig::arm_driver`].
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum ArmDriverKind {
+    #[default]
+    Policy,
+    ArmRate,
+}
+
+impl ArmDriverKind {
+    pub fn is_policy(&self) -> bool {
+        *self == ArmDriverKind::Policy
+    }
 }
 
 impl Default for TrainConfig {
@@ -430,6 +452,7 @@ impl Default for TrainConfig {
             model: ModelConfig::default(),
             ppo: PpoConfig::default(),
             runner: RunnerConfig::default(),
+            arm_driver: ArmDriverKind::Policy,
         }
     }
 }
@@ -579,6 +602,24 @@ mod tests {
         b.ppo.lam = 0.9;
         assert_ne!(a.hash(), b.hash());
         assert_eq!(TrainConfig::from_json(&a.to_json()).unwrap(), a);
+    }
+
+    /// `arm_driver` stays out of a config that leaves the arm to the policy (hashes do not
+    /// move), and reads and round-trips by its kebab-case name.
+    #[test]
+    fn arm_driver_serialises_only_when_the_expert_drives() {
+        let a = TrainConfig::default();
+        assert!(!a.to_json().contains("arm_driver"));
+        let b =
+            TrainConfig::from_json(&a.to_json().replacen('{', r#"{"arm_driver":"arm-rate","#, 1))
+                .unwrap();
+        assert_eq!(b.arm_driver, ArmDriverKind::ArmRate);
+        assert_ne!(a.hash(), b.hash());
+        assert_eq!(TrainConfig::from_json(&b.to_json()).unwrap(), b);
+        assert!(
+            TrainConfig::from_json(&a.to_json().replacen('{', r#"{"arm_driver":"legs","#, 1))
+                .is_err()
+        );
     }
 
     /// λ is 0 in the warm-up, then the coefficient, falling linearly to 0 over the decay; the

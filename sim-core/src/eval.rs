@@ -818,6 +818,49 @@ impl<C: Controller> Controller for TowardGoal<C> {
     }
 }
 
+/// The arm driven by the resolved-rate expert ([`ArmRate`]) whatever the policy asks of it:
+/// [`ArmDriver::drive`] overwrites the arm's actions of a batch and leaves the legs' alone.
+/// With it the legs can be trained (or measured) against an arm that closes the hand's error
+/// itself, so moving the trunk toward where the arm can reach pays at once in the hand's error:
+/// from a policy whose own arm is fitted to a trunk near the stance, PPO did not learn to move
+/// the trunk (docs/RESULTS.md, sessions 29–31).
+pub struct ArmDriver {
+    expert: ArmRate,
+    arm: std::ops::Range<usize>,
+    /// The expert's whole-batch actions, reused from step to step.
+    scratch: Vec<f32>,
+}
+
+impl ArmDriver {
+    pub fn new(env: &PoseTrackingEnv) -> Self {
+        Self {
+            expert: ArmRate::new(env.num_envs(), ArmRateConfig::default()),
+            arm: env.shared.robot.group("arm"),
+            scratch: vec![0.0; env.num_envs() * env.action_dim()],
+        }
+    }
+
+    /// Replaces the arm's entries of `actions` (`num_envs × action_dim`, the env's action
+    /// order) with the expert's for the state at hand.
+    pub fn drive(&mut self, env: &PoseTrackingEnv, actions: &mut [f32]) {
+        self.expert.act(env, &mut self.scratch);
+        let nj = env.action_dim();
+        for (a, e) in actions.chunks_mut(nj).zip(self.scratch.chunks(nj)) {
+            a[self.arm.clone()].copy_from_slice(&e[self.arm.clone()]);
+        }
+    }
+}
+
+/// A controller whose arm is [`ArmDriver`]'s: the legs are the inner controller's.
+pub struct ArmDriven<C>(pub C, pub ArmDriver);
+
+impl<C: Controller> Controller for ArmDriven<C> {
+    fn act(&mut self, env: &PoseTrackingEnv, actions: &mut [f32]) {
+        self.0.act(env, actions);
+        self.1.drive(env, actions);
+    }
+}
+
 /// The end effector's error over command time: at each control step since the command was
 /// drawn (step 0: the pose it was drawn at, whose error is [`crate::task::CommandStart`]'s
 /// reach and turn), the mean position and orientation error over the evaluation commands

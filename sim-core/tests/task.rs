@@ -1399,3 +1399,62 @@ fn trunk_correction_carries_the_trunk_toward_its_plan_with_the_legs_alone() {
     let end = from_plan(&env);
     assert!(end < 0.5 * start, "{start} -> {end}");
 }
+
+/// `ArmDriver` (the run's `train.arm_driver = "arm-rate"`): the legs keep the actions they were
+/// given to the bit, the arm gets what the resolved-rate expert writes for the same state, and
+/// so an arm-driven controller that holds its legs reaches where the same controller alone
+/// does not.
+#[test]
+fn an_arm_driver_replaces_the_arm_actions_with_the_experts_and_keeps_the_legs() {
+    use sim_core::eval::{
+        self, ArmDriven, ArmDriver, ArmRate, ArmRateConfig, Controller, ZeroAction,
+    };
+    use sim_core::task::config::ActionMode;
+    let c = TaskConfig {
+        action_mode: ActionMode::target_velocity(1.8),
+        ..quiet_task()
+    };
+    let mut env = make_env(&[TerrainKind::Flat], c.clone(), 4);
+    let nj = env.action_dim();
+    let arm = env.shared.robot.group("arm");
+    // A few steps in, so the arm's joints are off their default and the expert has work to do.
+    let mut rate = ArmRate::new(4, ArmRateConfig::default());
+    let mut a = vec![0f32; 4 * nj];
+    for _ in 0..10 {
+        ZeroAction.act(&env, &mut a);
+        env.step(&a);
+    }
+    let mut driver = ArmDriver::new(&env);
+    let given: Vec<f32> = (0..4 * nj).map(|k| 0.01 * (k % 37) as f32 - 0.15).collect();
+    let mut driven = given.clone();
+    driver.drive(&env, &mut driven);
+    let mut expert = vec![0f32; 4 * nj];
+    rate.act(&env, &mut expert);
+    let mut arm_moved = false;
+    for k in 0..4 * nj {
+        if arm.contains(&(k % nj)) {
+            assert_eq!(driven[k], expert[k], "arm entry {k}");
+            arm_moved |= driven[k] != given[k];
+        } else {
+            assert_eq!(driven[k].to_bits(), given[k].to_bits(), "leg entry {k}");
+        }
+    }
+    assert!(arm_moved, "the expert left every arm action as given");
+
+    let commands = eval::command_set(&env.shared.workspace, &c.commands, 8, 3);
+    let mut still = make_env(&[TerrainKind::Flat], c.clone(), 4);
+    let zero = eval::summarize(&eval::run(
+        &mut still,
+        &mut ZeroAction,
+        &commands,
+        |_, _| {},
+    ));
+    let mut env = make_env(&[TerrainKind::Flat], c, 4);
+    let mut held_legs = ArmDriven(ZeroAction, ArmDriver::new(&env));
+    let reach = eval::summarize(&eval::run(&mut env, &mut held_legs, &commands, |_, _| {}));
+    eprintln!("zero action: {zero:?}\nits arm driven: {reach:?}");
+    assert!(
+        reach.pos_mean_cm < 0.5 * zero.pos_mean_cm && reach.ori_mean_deg < 0.5 * zero.ori_mean_deg,
+        "driven {reach:?} vs zero {zero:?}"
+    );
+}

@@ -368,6 +368,16 @@ mod tests {
             RunConfig::from_file(&root.join("finetune/plan_obs.toml")).unwrap(),
             plan
         );
+        // Session 32: the legs trained against the arm expert's arm, its samples' noise wide.
+        let mut legs = plan.clone();
+        legs.train.arm_driver = crate::config::ArmDriverKind::ArmRate;
+        legs.train.model.noise_std_override = Some(crate::config::NoiseStd::PerAction(
+            [vec![0.3; 12], vec![1.0; 6]].concat(),
+        ));
+        assert_eq!(
+            RunConfig::from_file(&root.join("finetune/legs_arm_rate.toml")).unwrap(),
+            legs
+        );
         plan.train.ppo.actor_adapter_groups = vec![ObsGroup::TrunkPlan, ObsGroup::ArmPlan];
         assert_eq!(
             RunConfig::from_file(&root.join("finetune/plan_obs_adapter.toml")).unwrap(),
@@ -433,7 +443,7 @@ mod tests {
         );
         assert_eq!(
             std::fs::read_dir(root.join("finetune")).unwrap().count(),
-            17,
+            18,
             "a new fine-tune config needs its line here"
         );
     }

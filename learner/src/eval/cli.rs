@@ -403,6 +403,7 @@ pub fn run(args: Args) -> Result<()> {
     let plan = Plan {
         base: &config.sim,
         policy: loaded.policy.as_ref(),
+        arm_driver: config.train.arm_driver,
         controllers: controllers.clone(),
         masses: masses.clone(),
         setups: setups.clone(),

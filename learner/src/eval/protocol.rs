@@ -10,7 +10,8 @@ use std::fmt;
 use nalgebra::Isometry3;
 use serde::Serialize;
 use sim_core::eval::{
-    self, ArmIk, ArmRate, ArmRateConfig, Controller, Course, WholeBodyIk, ZeroAction,
+    self, ArmDriven, ArmDriver, ArmIk, ArmRate, ArmRateConfig, Controller, Course, WholeBodyIk,
+    ZeroAction,
 };
 use sim_core::setup::{SimAssets, SimConfig};
 use sim_core::task::config::{ActionMode, RandomizationConfig};
@@ -21,6 +22,7 @@ use sim_core::terrain::{TerrainConfig, TerrainKind};
 
 use super::controller::PolicyController;
 use super::progress::ProgressBar;
+use crate::config::ArmDriverKind;
 use crate::model::Policy;
 
 /// Added end-effector mass of an evaluation.
@@ -353,6 +355,8 @@ pub fn make_env(
 /// One of the evaluated controllers.
 pub enum AnyController {
     Policy(PolicyController),
+    /// The policy's legs, the arm expert's arm (`train.arm_driver = "arm-rate"`).
+    PolicyArmDriven(ArmDriven<PolicyController>),
     ArmIk(ArmIk),
     WholeBodyIk(WholeBodyIk),
     ArmRate(ArmRate),
@@ -364,13 +368,20 @@ impl AnyController {
     pub fn new(
         kind: ControllerKind,
         policy: Option<&Policy>,
+        arm_driver: ArmDriverKind,
         env: &PoseTrackingEnv,
     ) -> Result<Self, String> {
         Ok(match kind {
             ControllerKind::Policy | ControllerKind::PolicyBaseHeld => {
                 let p = policy.ok_or("the policy controller needs a policy")?;
                 check_dims(p, env)?;
-                AnyController::Policy(PolicyController::new(p)?)
+                let c = PolicyController::new(p)?;
+                match arm_driver {
+                    ArmDriverKind::Policy => AnyController::Policy(c),
+                    ArmDriverKind::ArmRate => {
+                        AnyController::PolicyArmDriven(ArmDriven(c, ArmDriver::new(env)))
+                    }
+                }
             }
             ControllerKind::ArmIk => AnyController::ArmIk(ArmIk::new(env.num_envs())),
             ControllerKind::SmoothArmIk => AnyController::WholeBodyIk(WholeBodyIk::new(
@@ -393,6 +404,7 @@ impl Controller for AnyController {
     fn act(&mut self, env: &PoseTrackingEnv, actions: &mut [f32]) {
         match self {
             AnyController::Policy(c) => c.act(env, actions),
+            AnyController::PolicyArmDriven(c) => c.act(env, actions),
             AnyController::ArmIk(c) => c.act(env, actions),
             AnyController::WholeBodyIk(c) => c.act(env, actions),
             AnyController::ArmRate(c) => c.act(env, actions),
@@ -406,6 +418,7 @@ impl Controller for AnyController {
 pub fn run_one(
     kind: ControllerKind,
     policy: Option<&Policy>,
+    arm_driver: ArmDriverKind,
     config: &SimConfig,
     assets: &SimAssets,
     setup: &Setup,
@@ -416,7 +429,7 @@ pub fn run_one(
     progress: &mut ProgressBar,
 ) -> Result<EvalRun, String> {
     let mut env = make_env(config, assets, setup, kind, num_envs, seed)?;
-    let mut c = AnyController::new(kind, policy, &env)?;
+    let mut c = AnyController::new(kind, policy, arm_driver, &env)?;
     let traced = eval::run_traced(&mut env, &mut c, commands, |done, _| progress.update(done));
     Ok(EvalRun {
         controller: kind,
@@ -448,6 +461,8 @@ pub fn check_dims(p: &Policy, env: &PoseTrackingEnv) -> Result<(), String> {
 pub struct Plan<'a> {
     pub base: &'a SimConfig,
     pub policy: Option<&'a Policy>,
+    /// Who moves the policy's arm (the run's `train.arm_driver`).
+    pub arm_driver: ArmDriverKind,
     pub controllers: Vec<ControllerKind>,
     pub masses: Vec<MassSpec>,
     pub setups: Vec<Setup>,
@@ -513,6 +528,7 @@ pub fn run_all(plan: &Plan) -> Result<(Vec<EvalRun>, Vec<Prepared>), String> {
                 let r = run_one(
                     kind,
                     plan.policy,
+                    plan.arm_driver,
                     &config,
                     &p.assets,
                     setup,

@@ -203,7 +203,7 @@ pub fn record(
     let mut episodes = Vec::new();
     for &kind in &plan.controllers {
         let mut env = make_env(&config, &flat.assets, &flat.setup, kind, n, plan.seed)?;
-        let mut c = AnyController::new(kind, plan.policy, &env)?;
+        let mut c = AnyController::new(kind, plan.policy, plan.arm_driver, &env)?;
         let dt = env.control_dt();
         let cmd_steps = (config.task.command_period / dt).round() as usize;
         let win_steps = (config.task.tracking_window / dt).round() as usize;
