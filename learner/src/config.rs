@@ -421,8 +421,9 @@ pub struct TrainConfig {
     /// Who moves the arm while actors collect: the policy (the default, and then absent from
     /// the serialised config), or the resolved-rate arm expert (`"arm-rate"`,
     /// `sim_core::eval::ArmDriver`). With the expert, the policy's arm actions are still
-    /// sampled and stored, but not executed: their advantage is uncorrelated with them, so
-    /// PPO trains the legs against an arm that closes the hand's error itself.
+    /// sampled and stored, but not executed, and the learner leaves them out of the update
+    /// (`Ppo::set_executed_actions`): PPO trains the legs against an arm that closes the
+    /// hand's error itself.
     #[serde(skip_serializing_if = "ArmDriverKind::is_policy")]
     pub arm_driver: ArmDriverKind,
 }

@@ -580,13 +580,28 @@ impl ActorCritic {
 
 /// Σ_j log N(a_j; μ_j, σ_j) over the last dimension. `log_std` broadcasts (`[A]` or `[B, A]`).
 pub fn gaussian_log_prob(actions: &Tensor, mean: &Tensor, log_std: &Tensor) -> Tensor {
+    sum_actions(gaussian_log_prob_dims(actions, mean, log_std))
+}
+
+/// [`gaussian_log_prob`] before the sum: log N(a_j; μ_j, σ_j) for each action dimension.
+pub fn gaussian_log_prob_dims(actions: &Tensor, mean: &Tensor, log_std: &Tensor) -> Tensor {
     let z = (actions - mean) * (-log_std).exp();
-    (z.square() * -0.5 - log_std - HALF_LOG_2PI).sum_dim_intlist(-1, false, Kind::Float)
+    z.square() * -0.5 - log_std - HALF_LOG_2PI
 }
 
 /// Entropy of a diagonal Gaussian, Σ_j (½ + ½ ln 2π + ln σ_j), for a `[A]` log-std.
 pub fn gaussian_entropy(log_std: &Tensor) -> Tensor {
-    (log_std + (0.5 + HALF_LOG_2PI)).sum(Kind::Float)
+    sum_actions(gaussian_entropy_dims(log_std))
+}
+
+/// [`gaussian_entropy`] before the sum.
+pub fn gaussian_entropy_dims(log_std: &Tensor) -> Tensor {
+    log_std + (0.5 + HALF_LOG_2PI)
+}
+
+/// The sum over the last (action) dimension of a `*_dims` term.
+pub fn sum_actions(per_dim: Tensor) -> Tensor {
+    per_dim.sum_dim_intlist(-1, false, Kind::Float)
 }
 
 /// KL(old ‖ new) of diagonal Gaussians, summed over the last dimension:
@@ -599,11 +614,21 @@ pub fn gaussian_kl(
     new_mean: &Tensor,
     new_std: &Tensor,
 ) -> Tensor {
+    sum_actions(gaussian_kl_dims(old_mean, old_std, new_mean, new_std))
+}
+
+/// [`gaussian_kl`] before the sum.
+pub fn gaussian_kl_dims(
+    old_mean: &Tensor,
+    old_std: &Tensor,
+    new_mean: &Tensor,
+    new_std: &Tensor,
+) -> Tensor {
     // Same expression as torch's `_kl_normal_normal`: ½ (r + d² − 1 − ln r) with
     // r = (σ_old/σ_new)² and d = (μ_old − μ_new)/σ_new.
     let var_ratio = (old_std / new_std).square();
     let d2 = ((old_mean - new_mean) / new_std).square();
-    ((&var_ratio + d2 - 1.0 - var_ratio.log()) * 0.5).sum_dim_intlist(-1, false, Kind::Float)
+    (&var_ratio + d2 - 1.0 - var_ratio.log()) * 0.5
 }
 
 #[cfg(test)]

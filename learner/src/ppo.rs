@@ -23,7 +23,10 @@ use crate::anchor::ImitationAnchor;
 use crate::checkpoint::{Checkpoint, CheckpointMeta, CHECKPOINT_FORMAT_VERSION};
 use crate::config::{LrSchedule, PpoConfig, TrainConfig};
 use crate::error::{Error, Result};
-use crate::model::{gaussian_entropy, gaussian_kl, gaussian_log_prob, ActorCritic, ModelDims};
+use crate::model::{
+    gaussian_entropy_dims, gaussian_kl_dims, gaussian_log_prob_dims, sum_actions, ActorCritic,
+    ModelDims,
+};
 use crate::optim::{clip_grad_norm, Adam};
 use crate::rng::{self, RngState};
 use crate::storage::{compute_gae, Rollout};
@@ -146,6 +149,9 @@ pub struct Ppo {
     /// `ppo.actor_adapter_groups`: the index in `actor_params` of the actor's first-layer
     /// weight and the 0/1 mask of its trainable input columns ([`Ppo::set_actor_adapter`]).
     adapter: Option<(usize, Tensor)>,
+    /// `[A]` 0/1 mask of the action dimensions the environment executes, when some are not
+    /// ([`Ppo::set_executed_actions`]); `None`: all are.
+    executed: Option<Tensor>,
 }
 
 /// The actor's first layer, the one whose input columns an adapter trains.
@@ -177,6 +183,7 @@ impl Ppo {
             critic_params,
             anchor: None,
             adapter: None,
+            executed: None,
         })
     }
 
@@ -210,6 +217,32 @@ impl Ppo {
         self.optimizer.reset_moments_of(weight);
         self.adapter = Some((at, mask));
         Ok(())
+    }
+
+    /// Counts only the action dimensions `executed` in the policy's likelihood, entropy and KL
+    /// from now on: the others were sampled and stored but something else moved those joints
+    /// (`train.arm_driver = "arm-rate"`), so their advantage says nothing about them and
+    /// their share of the ratio would only add noise to its clipping and to the adaptive
+    /// learning rate. They get no gradient, so their mean and noise stay where they are.
+    pub fn set_executed_actions(&mut self, executed: &[usize]) -> Result<()> {
+        let a = self.model.dims.action_dim;
+        if executed.is_empty() || executed.iter().any(|&j| j >= a) {
+            return Err(Error::Config(format!(
+                "executed actions {executed:?} are empty or outside the policy's {a} actions"
+            )));
+        }
+        let mut mask = vec![0f32; a];
+        executed.iter().for_each(|&j| mask[j] = 1.0);
+        self.executed = Some(Tensor::from_slice(&mask).to_device(self.model.device()));
+        Ok(())
+    }
+
+    /// The sum over the executed action dimensions of a per-dimension term.
+    fn over_executed(&self, per_dim: Tensor) -> Tensor {
+        match &self.executed {
+            Some(mask) => sum_actions(per_dim * mask),
+            None => sum_actions(per_dim),
+        }
     }
 
     /// Gives the imitation term its rows (on the model's device); it must fit the policy.
@@ -383,9 +416,16 @@ impl Ppo {
             (values.view([batch]), adv, ret.view([batch]))
         });
         let actions = rollout.actions.view([batch, d.action_dim as i64]);
-        let old_log_prob = rollout.log_probs.view([batch]);
         let old_mean = rollout.action_mean.view([batch, d.action_dim as i64]);
         let old_std = rollout.action_std.view([batch, d.action_dim as i64]);
+        // The actor's log-probability counts every dimension; over the executed ones only,
+        // it is recomputed from the behaviour policy's stored mean and noise.
+        let old_log_prob = match self.executed {
+            None => rollout.log_probs.view([batch]),
+            Some(_) => tch::no_grad(|| {
+                self.over_executed(gaussian_log_prob_dims(&actions, &old_mean, &old_std.log()))
+            }),
+        };
         // The adaptive learning rate measures how far this update moves the policy, so its KL
         // is taken against the policy as it is now (the anchor), not against the behaviour
         // policy: with asynchronous (lagged) data the two differ before the first step, and
@@ -393,7 +433,8 @@ impl Ppo {
         let (anchor_mean, anchor_std, behaviour_kl) = tch::no_grad(|| {
             let mean = self.model.policy.action_mean(&obs);
             let std = self.model.policy.log_std().exp().expand_as(&mean);
-            let kl = gaussian_kl(&old_mean, &old_std, &mean, &std)
+            let kl = self
+                .over_executed(gaussian_kl_dims(&old_mean, &old_std, &mean, &std))
                 .mean(Kind::Float)
                 .double_value(&[]);
             (mean, std, kl)
@@ -455,15 +496,16 @@ impl Ppo {
                 // New policy and value on the mini-batch.
                 let mean = self.model.policy.action_mean(&obs_b);
                 let log_std = self.model.policy.log_std();
-                let log_prob = gaussian_log_prob(&actions_b, &mean, &log_std);
-                let entropy = gaussian_entropy(&log_std);
+                let log_prob =
+                    self.over_executed(gaussian_log_prob_dims(&actions_b, &mean, &log_std));
+                let entropy = self.over_executed(gaussian_entropy_dims(&log_std));
                 let value = self.model.value(&critic_obs_b);
 
                 // KL(anchor ‖ new) → learning rate, applied to this mini-batch's step (as
                 // rsl_rl does; for on-policy data the anchor is the behaviour policy).
                 let kl = tch::no_grad(|| {
                     let std = log_std.exp().expand_as(&mean);
-                    gaussian_kl(&anchor_mean_b, &anchor_std_b, &mean, &std)
+                    self.over_executed(gaussian_kl_dims(&anchor_mean_b, &anchor_std_b, &mean, &std))
                         .mean(Kind::Float)
                         .double_value(&[])
                 });
@@ -749,6 +791,98 @@ mod tests {
                 assert!(!moved(b, a), "{name} is frozen");
             }
         }
+    }
+
+    /// With `set_executed_actions`, what was sampled for a dimension the env did not execute
+    /// changes nothing in the update (to the bit), and that dimension's noise stays put while
+    /// the executed one's moves; without it, the same two rollouts train differently.
+    #[test]
+    fn unexecuted_actions_do_not_enter_the_update() {
+        use crate::storage::{Rollout, RolloutSpec, StepData};
+        use tch::Device;
+        let mut cfg = TrainConfig::default();
+        cfg.model.actor_hidden_dims = vec![8];
+        cfg.model.critic_hidden_dims = vec![8];
+        cfg.ppo.num_steps_per_env = 4;
+        cfg.ppo.actor_warmup_updates = 0;
+        cfg.ppo.entropy_coef = 0.01;
+        let dims = ModelDims {
+            obs_dim: 5,
+            critic_obs_dim: 5,
+            action_dim: 2,
+        };
+        let spec = RolloutSpec {
+            num_steps: 4,
+            num_envs: 16,
+            obs_dim: 5,
+            critic_obs_dim: 5,
+            action_dim: 2,
+        };
+        let sampler = Ppo::new(&cfg, dims).unwrap();
+        let mut rng = crate::rng::stream(7, crate::rng::Stream::ActionNoise);
+        tch::manual_seed(3);
+        // Two rollouts that differ only in the second action's samples.
+        let (mut a, mut b) = (
+            Rollout::new(spec, Device::Cpu).unwrap(),
+            Rollout::new(spec, Device::Cpu).unwrap(),
+        );
+        for t in 0..spec.num_steps {
+            let obs = Tensor::randn([16, 5], (Kind::Float, Device::Cpu));
+            let out = sampler.model.policy.act_with_rng(&obs, &mut rng);
+            let other = Tensor::randn([16, 1], (Kind::Float, Device::Cpu)) * 3.0;
+            let other_actions = Tensor::cat(&[out.actions.narrow(1, 0, 1), other], 1);
+            let reward = Tensor::randn([16], (Kind::Float, Device::Cpu));
+            for (rollout, actions) in [(&mut a, &out.actions), (&mut b, &other_actions)] {
+                let step = StepData {
+                    critic_obs: obs.shallow_clone(),
+                    obs: obs.shallow_clone(),
+                    actions: actions.shallow_clone(),
+                    log_prob: out.log_prob.shallow_clone(),
+                    action_mean: out.mean.shallow_clone(),
+                    action_std: out.std.shallow_clone(),
+                    reward: reward.shallow_clone(),
+                    terminated: Tensor::zeros([16], (Kind::Float, Device::Cpu)),
+                    truncated: Tensor::zeros([16], (Kind::Float, Device::Cpu)),
+                    bootstrap_critic_obs: None,
+                };
+                rollout.write_step(t, 0, &step).unwrap();
+            }
+        }
+        for r in [&mut a, &mut b] {
+            r.set_last_critic_obs(0, &Tensor::zeros([16, 5], (Kind::Float, Device::Cpu)))
+                .unwrap();
+        }
+        let trained = |rollout: &Rollout, executed: Option<&[usize]>| -> Vec<Tensor> {
+            let mut ppo = Ppo::new(&cfg, dims).unwrap();
+            if let Some(e) = executed {
+                ppo.set_executed_actions(e).unwrap();
+            }
+            for _ in 0..3 {
+                ppo.update(rollout).unwrap();
+            }
+            ppo.model
+                .actor_parameters()
+                .into_iter()
+                .chain(ppo.model.critic_parameters())
+                .map(|(_, t)| t.detach().copy())
+                .collect()
+        };
+        let same = |x: &[Tensor], y: &[Tensor]| x.iter().zip(y).all(|(p, q)| p.equal(q));
+        let masked = trained(&a, Some(&[0]));
+        assert!(same(&masked, &trained(&b, Some(&[0]))));
+        assert!(!same(&trained(&a, None), &trained(&b, None)));
+        let mut ppo = Ppo::new(&cfg, dims).unwrap();
+        let before = Vec::<f32>::try_from(ppo.model.policy.log_std()).unwrap();
+        ppo.set_executed_actions(&[0]).unwrap();
+        ppo.update(&a).unwrap();
+        let after = Vec::<f32>::try_from(ppo.model.policy.log_std()).unwrap();
+        assert_ne!(before[0], after[0], "the executed action's noise trains");
+        assert_eq!(before[1], after[1], "the unexecuted one's stays");
+        assert!(ppo.set_executed_actions(&[]).is_err());
+        assert!(
+            ppo.set_executed_actions(&[2]).is_err(),
+            "past the 2 actions"
+        );
     }
 
     #[test]

@@ -131,6 +131,18 @@ impl Trainer {
                 "only the actor's inputs of these groups train"
             );
         }
+        if config.train.arm_driver == crate::config::ArmDriverKind::ArmRate {
+            // The actors execute the arm expert's arm actions, not the policy's samples.
+            let arm = super::joint_group(&config, "arm").map_err(Error::Config)?;
+            let executed: Vec<usize> = (0..ppo.model.dims.action_dim)
+                .filter(|j| !arm.contains(j))
+                .collect();
+            ppo.set_executed_actions(&executed)?;
+            tracing::info!(
+                ?executed,
+                "the arm is driven by its expert: only these actions train"
+            );
+        }
         if config.train.ppo.imitation_coef > 0.0 {
             // The group first: a config error should not wait for a large file to load.
             let columns = config
