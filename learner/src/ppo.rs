@@ -714,28 +714,44 @@ mod tests {
         );
     }
 
-    #[test]
-    fn an_actor_adapter_trains_only_its_input_columns() {
-        use crate::storage::{Rollout, RolloutSpec, StepData};
-        use tch::Device;
+    /// A two-layer model of 5 inputs and 2 actions, and a 4 × 16 rollout for it.
+    fn tiny() -> (TrainConfig, ModelDims, crate::storage::RolloutSpec) {
         let mut cfg = TrainConfig::default();
         cfg.model.actor_hidden_dims = vec![8];
         cfg.model.critic_hidden_dims = vec![8];
         cfg.ppo.num_steps_per_env = 4;
         cfg.ppo.actor_warmup_updates = 0;
-        cfg.ppo.actor_adapter_groups = vec![sim_core::task::ObsGroup::TrunkPlan];
         let dims = ModelDims {
             obs_dim: 5,
             critic_obs_dim: 5,
             action_dim: 2,
         };
-        let spec = RolloutSpec {
+        let spec = crate::storage::RolloutSpec {
             num_steps: 4,
             num_envs: 16,
             obs_dim: 5,
             critic_obs_dim: 5,
             action_dim: 2,
         };
+        (cfg, dims, spec)
+    }
+
+    /// Copies of every actor and critic parameter, by name.
+    fn snapshot(p: &Ppo) -> Vec<(String, Tensor)> {
+        p.model
+            .actor_parameters()
+            .into_iter()
+            .chain(p.model.critic_parameters())
+            .map(|(n, t)| (n, t.detach().copy()))
+            .collect()
+    }
+
+    #[test]
+    fn an_actor_adapter_trains_only_its_input_columns() {
+        use crate::storage::{Rollout, StepData};
+        use tch::Device;
+        let (mut cfg, dims, spec) = tiny();
+        cfg.ppo.actor_adapter_groups = vec![sim_core::task::ObsGroup::TrunkPlan];
         let mut ppo = Ppo::new(&cfg, dims).unwrap();
         let mut rng = crate::rng::stream(7, crate::rng::Stream::ActionNoise);
         let mut rollout = Rollout::new(spec, Device::Cpu).unwrap();
@@ -766,14 +782,6 @@ mod tests {
         assert!(ppo.set_actor_adapter(&[]).is_err());
         assert!(ppo.set_actor_adapter(&[5]).is_err(), "past the 5 inputs");
         ppo.set_actor_adapter(&[3, 4]).unwrap();
-        let snapshot = |p: &Ppo| -> Vec<(String, Tensor)> {
-            p.model
-                .actor_parameters()
-                .into_iter()
-                .chain(p.model.critic_parameters())
-                .map(|(n, t)| (n, t.detach().copy()))
-                .collect()
-        };
         let before = snapshot(&ppo);
         for _ in 0..3 {
             ppo.update(&rollout).unwrap();
@@ -798,26 +806,10 @@ mod tests {
     /// the executed one's moves; without it, the same two rollouts train differently.
     #[test]
     fn unexecuted_actions_do_not_enter_the_update() {
-        use crate::storage::{Rollout, RolloutSpec, StepData};
+        use crate::storage::{Rollout, StepData};
         use tch::Device;
-        let mut cfg = TrainConfig::default();
-        cfg.model.actor_hidden_dims = vec![8];
-        cfg.model.critic_hidden_dims = vec![8];
-        cfg.ppo.num_steps_per_env = 4;
-        cfg.ppo.actor_warmup_updates = 0;
+        let (mut cfg, dims, spec) = tiny();
         cfg.ppo.entropy_coef = 0.01;
-        let dims = ModelDims {
-            obs_dim: 5,
-            critic_obs_dim: 5,
-            action_dim: 2,
-        };
-        let spec = RolloutSpec {
-            num_steps: 4,
-            num_envs: 16,
-            obs_dim: 5,
-            critic_obs_dim: 5,
-            action_dim: 2,
-        };
         let sampler = Ppo::new(&cfg, dims).unwrap();
         let mut rng = crate::rng::stream(7, crate::rng::Stream::ActionNoise);
         tch::manual_seed(3);
@@ -860,12 +852,7 @@ mod tests {
             for _ in 0..3 {
                 ppo.update(rollout).unwrap();
             }
-            ppo.model
-                .actor_parameters()
-                .into_iter()
-                .chain(ppo.model.critic_parameters())
-                .map(|(_, t)| t.detach().copy())
-                .collect()
+            snapshot(&ppo).into_iter().map(|(_, t)| t).collect()
         };
         let same = |x: &[Tensor], y: &[Tensor]| x.iter().zip(y).all(|(p, q)| p.equal(q));
         let masked = trained(&a, Some(&[0]));
