@@ -3,7 +3,9 @@
 //! every tracking window, compares the end effector's error with the error it would have if every arm joint
 //! sat at its commanded target (forward kinematics of the targets on the measured base).
 //! Also prints the arm joints' mean |target − position| in the window, by the target's height
-//! above the base. (The error over the whole command is `wbc-eval`'s `course.csv`.)
+//! above the base, and the share of window steps with an arm joint in the explicit damping's
+//! limit cycle (fast by its velocity, still by its position; `PhysicsConfig::implicit_damping`).
+//! (The error over the whole command is `wbc-eval`'s `course.csv`.)
 //! `ARM_GAIN=k` multiplies the policy's arm actions by k (clipped to ±1): whether the policy's
 //! own gain near the target is what sets how fast it closes the last centimetres.
 //! `EXPERT_MIX=b` adds b times the arm resolved-rate expert's arm actions to the policy's
@@ -16,10 +18,11 @@
 //! `TRUNK_REPLACE=1` drops the policy's own leg actions, so the legs follow the plan alone
 //! (`TRUNK_ON_ARM=1` and `TRUNK_ON_STEP=1` correct on those classes too; by default only on
 //! the *trunk* class; `TRUNK_ARM_GAIN=g` adds the correction's arm part too, the arm heading
-//! for the plan's arm joints at gain g). `TRUNK_TRACE=1` prints env 0's trunk against its plan
-//! every 0.2 s, with its worst foot's slip since the command began. The summary is also given
-//! by each command's kinematic class (`sim_core::task::reach`), with where the trunk ended from
-//! its plan.
+//! for the plan's arm joints at gain g; `TRUNK_STATICS=1` leads the leg targets by the sag
+//! of each solved configuration's load, `sim_core::task::statics`). `TRUNK_TRACE=1` prints
+//! env 0's trunk against its plan every 0.2 s, with its worst foot's slip since the command
+//! began. The summary is also given by each command's kinematic class (`sim_core::task::reach`),
+//! with where the trunk ended from its plan.
 //! Last, the reward the training config pays for what was run, per episode (each weighted term
 //! and the total, over the episodes that ended): whether a change that tracks better is also
 //! one the reward prefers.
@@ -49,6 +52,9 @@ struct Sums {
     ori_int: f64,
     fk_check: f64,
     lag: [f64; 6],
+    /// Window steps with an arm joint in the explicit damping's limit cycle: reported faster
+    /// than 0.5 rad/s while it moved less than a fifth of that over the control step.
+    chatter: usize,
 }
 
 impl Sums {
@@ -59,6 +65,7 @@ impl Sums {
         self.pos_int += o.pos_int;
         self.ori_int += o.ori_int;
         self.fk_check += o.fk_check;
+        self.chatter += o.chatter;
         self.lag.iter_mut().zip(o.lag).for_each(|(a, b)| *a += b);
     }
 }
@@ -80,6 +87,8 @@ struct Diag {
     /// Env 0's feet (world) at its command's start, for the trace's slip.
     feet0: Vec<nalgebra::Point3<f64>>,
     buf: Vec<f32>,
+    /// Each env's joints at the previous control step (for the chatter count).
+    prev_q: Vec<Vec<f64>>,
     /// By the target's height above the base origin: < 0.2, 0.2–0.6, ≥ 0.6 m.
     bins: Vec<Sums>,
 }
@@ -88,12 +97,18 @@ impl Controller for Diag {
     fn act(&mut self, env: &PoseTrackingEnv, actions: &mut [f32]) {
         let (n, ad) = (env.num_envs(), env.action_dim());
         let robot = &env.shared.robot;
+        let dt = env.control_dt();
+        self.prev_q.resize(n, Vec::new());
         for i in 0..n {
+            let s = env.sim(i).state();
+            let prev = std::mem::replace(&mut self.prev_q[i], s.q.clone());
             // The state after the last step, with the targets that step applied.
-            if env.command_step(i) <= self.window_from {
+            if env.command_step(i) <= self.window_from || prev.is_empty() {
                 continue;
             }
-            let s = env.sim(i).state();
+            let chatters = self.arm.clone().any(|j| {
+                s.qd[j].abs() > 0.5 && (s.q[j] - prev[j]).abs() < 0.2 * s.qd[j].abs() * dt
+            });
             let base = s.base_pose();
             let target = env.target(i);
             let fk = base * ee_in_base(robot, &s.q);
@@ -115,6 +130,7 @@ impl Controller for Diag {
             sum.pos_int += pi;
             sum.ori_int += oi.to_degrees();
             sum.fk_check += pose_error(&fk, &s.ee_pose).0;
+            sum.chatter += chatters as usize;
             for (k, j) in self.arm.clone().enumerate() {
                 sum.lag[k] += (env.joint_targets(i)[j] - s.q[j]).abs();
             }
@@ -224,6 +240,7 @@ fn main() -> anyhow::Result<()> {
         trace: std::env::var("TRUNK_TRACE").is_ok_and(|v| v == "1"),
         feet0: Vec::new(),
         buf: Vec::new(),
+        prev_q: Vec::new(),
         bins: vec![Sums::default(); 3],
     };
     if let Ok(b) = std::env::var("EXPERT_MIX") {
@@ -246,6 +263,7 @@ fn main() -> anyhow::Result<()> {
             on_step: std::env::var("TRUNK_ON_STEP").is_ok_and(|v| v == "1"),
             on_arm: std::env::var("TRUNK_ON_ARM").is_ok_and(|v| v == "1"),
             arm_gain: std::env::var("TRUNK_ARM_GAIN").map_or(Ok(0.0), |r| r.parse())?,
+            statics: std::env::var("TRUNK_STATICS").is_ok_and(|v| v == "1"),
         };
         let trunk = TrunkCorrection::new(&env, config).map_err(anyhow::Error::msg)?;
         diag.legs_added.push((Box::new(trunk), b.parse()?));
@@ -324,13 +342,14 @@ fn report(name: &str, s: &Sums) {
     let lag: Vec<String> = s.lag.iter().map(|l| format!("{:.3}", l / n)).collect();
     println!(
         "{name:>18} ({:>6} window steps): measured {:.2} cm / {:.2} deg, at the targets {:.2} cm / {:.2} deg; \
-         fk check {:.3} cm; arm |target-q| [rad] {}",
+         fk check {:.3} cm; arm |target-q| [rad] {}; arm chattering {:.1} % of steps",
         s.n,
         100.0 * s.pos / n,
         s.ori / n,
         100.0 * s.pos_int / n,
         s.ori_int / n,
         100.0 * s.fk_check / n,
-        lag.join(" ")
+        lag.join(" "),
+        100.0 * s.chatter as f64 / n
     );
 }

@@ -13,6 +13,7 @@ use crate::task::config::CommandConfig;
 use crate::task::ik::{self, IkConfig, WholeBodyIkConfig};
 use crate::task::keypoints::pose_error;
 use crate::task::reach::Need;
+use crate::task::statics::Statics;
 use crate::task::{CommandRecord, PoseTrackingEnv, Workspace};
 
 /// `n` commands relative to the robot's heading frame at the moment each starts:
@@ -666,6 +667,10 @@ pub struct TrunkCorrectionConfig {
     /// measured joints' error (its targets lead by whatever sag the load asks), as
     /// [`ArmCorrection`] does.
     pub arm_gain: f64,
+    /// The leg targets' lead over the solved legs: the sag the load of the planned
+    /// configuration asks (`task::statics`, with the episode's payload) instead of the
+    /// standing stance's (session 30's law).
+    pub statics: bool,
 }
 
 impl Default for TrunkCorrectionConfig {
@@ -675,6 +680,7 @@ impl Default for TrunkCorrectionConfig {
             on_step: false,
             on_arm: true,
             arm_gain: 0.0,
+            statics: false,
         }
     }
 }
@@ -702,6 +708,8 @@ pub struct TrunkCorrection {
     /// the targets with this lead, rather than an integrator on the joints, cannot wind up
     /// against the ground's closed loop.
     lead: Vec<f64>,
+    /// With [`TrunkCorrectionConfig::statics`]: the lead of each solved configuration instead.
+    statics: Option<Statics>,
 }
 
 impl TrunkCorrection {
@@ -736,11 +744,13 @@ impl TrunkCorrection {
             .group("legs")
             .map(|j| q0[j] - planner.stance()[j])
             .collect();
+        let statics = config.statics.then(|| Statics::new(robot));
         Ok(Self {
             config,
             feet,
             chains,
             lead,
+            statics,
         })
     }
 }
@@ -750,7 +760,7 @@ impl Controller for TrunkCorrection {
         let robot = &env.shared.robot;
         let rates = env.max_rates().expect("checked by TrunkCorrection::new");
         let (feet, chains, lead) = (&self.feet, &self.chains, &self.lead);
-        let c = &self.config;
+        let (c, statics) = (&self.config, &self.statics);
         actions
             .par_chunks_mut(env.action_dim())
             .enumerate()
@@ -773,7 +783,16 @@ impl Controller for TrunkCorrection {
                     ik::solve_foot(robot, chain, f, &goal, &mut q);
                 }
                 let targets = env.joint_targets(i);
-                for (j, lead) in robot.group("legs").zip(lead) {
+                let held = statics.as_ref().map(|st| {
+                    // Gravity seen from the planned trunk, the payload as this episode's.
+                    let g = env.sim(i).config.gravity;
+                    let gravity = plan.rotation.inverse() * Vector3::new(0.0, 0.0, -g);
+                    let mut l = vec![0.0; q.len()];
+                    st.holding_lead(robot, &q, &gravity, env.added_mass(i), &mut l);
+                    l
+                });
+                for (k, j) in robot.group("legs").enumerate() {
+                    let lead = held.as_ref().map_or(lead[k], |l| l[j]);
                     a[j] = (c.gain * (q[j] + lead - targets[j]) / rates[j]) as f32;
                 }
                 if let (true, Some(plan_q)) = (c.arm_gain > 0.0, env.plan_joints(i)) {

@@ -57,9 +57,13 @@ fn a_steady_physics_step_allocates_nothing() {
         counting_alloc::allocations() - before
     };
     // Warm-up standing: contacts made, and every step with explicit velocity-product forces
-    // (`CoriolisMode::Adaptive` while the robot barely moves).
+    // (`CoriolisMode::Adaptive` while the robot barely moves). The arm sways by 0.01 rad, so
+    // its colliders have left their boxes in the broad phase's tree once before the count:
+    // parry's BVH sizes its list of freed node slots on the first leaf it re-inserts (one
+    // allocation per tree, which the swing's first steps made once the drives' damping was
+    // implicit, session 34). Sways of 0.005-0.03 rad do it and stay explicit; 0.04 does not.
     for s in 0..100 {
-        control(&mut sim, s, 0.0);
+        control(&mut sim, s, 0.01);
     }
     // The swing's first steps switch to semi-implicit forces, whose buffers must already be
     // sized: rapier patch 6 (without it, 21 allocations here in release).

@@ -188,3 +188,117 @@ fn a_held_base_stays_put_while_the_joints_move() {
     }
     assert!(sim.body_pose(0).translation.z < elsewhere.translation.z - 0.05);
 }
+
+/// The arm held out ahead (SH_FLE 0.3, EL_FLE 0.6: the hand 0.7 m in front of the trunk).
+fn arm_out(robot: &Robot) -> Vec<f64> {
+    let mut q = robot.default_positions();
+    let arm = robot.group("arm");
+    q[arm.start + 1] = 0.3;
+    q[arm.start + 2] = 0.6;
+    q
+}
+
+/// Drops the robot in `posture` (from the stance's 1 cm, so the feet land where it puts them
+/// and no swing of the arm slides them) with `payload` kg on the end effector, holds `targets`
+/// for 3 s and returns the state.
+fn settle_in(
+    robot: &Robot,
+    config: &PhysicsConfig,
+    posture: &[f64],
+    targets: &[f64],
+    payload: f64,
+) -> sim_core::physics::RobotState {
+    let mut sim = RobotSim::new(
+        robot,
+        &flat_tile(8.0),
+        config.clone(),
+        Isometry3::translation(0.0, 0.0, robot.config.init_height),
+    );
+    let drop = Isometry3::translation(0.0, 0.0, robot.config.init_height);
+    sim.reset(&drop, posture, &vec![0.0; robot.num_joints()]);
+    sim.set_added_mass(robot.model.frame("ee").unwrap().body, payload);
+    sim.set_targets(targets);
+    let control_dt = config.dt * config.decimation as f64;
+    for _ in 0..(3.0 / control_dt) as usize {
+        assert!(!sim.step().failed);
+    }
+    sim.state().clone()
+}
+
+/// With the drives' damping implicit (the default), an arm held out ahead stands still.
+/// Explicit, its flexion joints settle into a two-step limit cycle instead: velocities of
+/// 1-2 rad/s flipping sign every physics step, ±50 N m of torque, the joints standing 0.15 rad
+/// off where the PD alone would hold them (`PhysicsConfig::implicit_damping`).
+#[test]
+fn an_arm_held_out_stands_still() {
+    let robot = alma();
+    let config = PhysicsConfig::default();
+    assert!(
+        config.implicit_damping,
+        "the default physics damps implicitly"
+    );
+    let q = arm_out(&robot);
+    let s = settle_in(&robot, &config, &q, &q, 0.0);
+    for j in robot.group("arm") {
+        assert!(
+            s.qd[j].abs() < 0.01,
+            "{} still moves at {:.3} rad/s",
+            robot.joints[j].name,
+            s.qd[j]
+        );
+    }
+}
+
+/// The statics model (`sim_core::task::statics`) gives the PD targets that hold a posture:
+/// led by their holding torques over kp, the joints settle on the posture asked for, where
+/// targets on the posture itself leave the knees a quarter of a radian short; for the default
+/// stance and for the arm held out ahead with a payload (a load that shifts the trunk's weight
+/// onto the front legs).
+#[test]
+fn holding_lead_holds_the_posture_asked_for() {
+    use sim_core::task::statics::Statics;
+    let robot = alma();
+    let statics = Statics::new(&robot);
+    let config = PhysicsConfig::default();
+    let ee = robot.model.frame("ee").unwrap().body;
+    let gravity = Vector3::new(0.0, 0.0, -config.gravity);
+    for (posture, payload) in [(robot.default_positions(), 0.0), (arm_out(&robot), 2.0)] {
+        let mut lead = vec![0.0; robot.num_joints()];
+        statics.holding_lead(&robot, &posture, &gravity, (ee, payload), &mut lead);
+        let led: Vec<f64> = posture.iter().zip(&lead).map(|(q, l)| q + l).collect();
+        // The joint furthest from the posture, and how far.
+        let miss = |s: &sim_core::physics::RobotState| {
+            robot
+                .joints
+                .iter()
+                .enumerate()
+                .map(|(k, j)| ((s.q[k] - posture[k]).abs(), j.name.clone()))
+                .max_by(|a, b| a.0.total_cmp(&b.0))
+                .unwrap()
+        };
+        let with = settle_in(&robot, &config, &posture, &led, payload);
+        let (off, joint) = miss(&with);
+        let (without, _) = miss(&settle_in(&robot, &config, &posture, &posture, payload));
+        // Measured (session 35): 0.018 rad (default stance) and 0.063 (arm out, 2 kg) with the
+        // lead, 0.27 and 0.40 without. The legs' residual is the internal forces the feet's
+        // landing locks in (any set holds the posture; the model takes the least-sag one), not
+        // the statics: the arm's is < 1 mrad.
+        assert!(
+            off < 0.08,
+            "payload {payload} kg: led by the holding torques, {joint} settles {off:.4} rad off"
+        );
+        for j in robot.group("arm") {
+            assert!(
+                (with.q[j] - posture[j]).abs() < 0.002,
+                "{}",
+                robot.joints[j].name
+            );
+        }
+        assert!(without > 0.2, "without the lead: {without:.4} rad off");
+        assert!(
+            with.projected_gravity.z < -0.999,
+            "the trunk tilts: projected gravity {:?}",
+            with.projected_gravity
+        );
+    }
+}

@@ -34,6 +34,23 @@ pub struct PhysicsConfig {
     /// the default, so configs (and their hashes) from before the option stay the same.
     #[serde(skip_serializing_if = "CoriolisMode::is_default")]
     pub coriolis: CoriolisMode,
+    /// The drives' damping taken at the step's end velocity (backward Euler, as PhysX's
+    /// implicit drives do) instead of its start: each joint's `kd · dt` joins its armature
+    /// in the mass matrix while the torque keeps its explicit `−kd · q̇`, which together are
+    /// exactly the implicit damping force. The explicit damping is unstable wherever the
+    /// arm's joints couple into a mode lighter than any one joint's inertia: with the arm
+    /// held out ahead (SH_FLE 0.3, EL_FLE 0.6) the flexion joints settle into a two-step
+    /// limit cycle, their velocities flipping ±1–2 rad/s every physics step and their
+    /// torques ±50 N m, while the joints stand still (`sim-core/tests/standing.rs`); the
+    /// shipped policy's arm was in it on 30 % of its evaluation's window steps (session 34).
+    /// On by default since session 34 and then not written, so a config from before keeps
+    /// its hash and gets the new physics; `false` restores the old.
+    #[serde(skip_serializing_if = "is_true")]
+    pub implicit_damping: bool,
+}
+
+fn is_true(b: &bool) -> bool {
+    *b
 }
 
 /// How the robot's velocity-product forces (Coriolis, centrifugal, gyroscopic) enter a step
@@ -95,6 +112,7 @@ impl Default for PhysicsConfig {
             max_base_speed: 50.0,
             contact_force_threshold: 1.0,
             coriolis: CoriolisMode::default(),
+            implicit_damping: true,
         }
     }
 }
@@ -315,7 +333,12 @@ impl RobotSim {
                 .expect("multibody exists");
             for (slot, aj) in slots.iter_mut().zip(&robot.joints) {
                 slot.dof = mb.link(slot.link).expect("link exists").assembly_id();
-                mb.armature_mut()[slot.dof] = aj.motor.armature as f32;
+                let implicit = if config.implicit_damping {
+                    aj.motor.kd * config.dt
+                } else {
+                    0.0
+                };
+                mb.armature_mut()[slot.dof] = (aj.motor.armature + implicit) as f32;
             }
             mb.set_explicit_coriolis_below(config.coriolis.explicit_below());
         }

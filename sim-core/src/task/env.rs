@@ -621,6 +621,12 @@ impl PoseTrackingEnv {
         self.tasks[i].trunk_plan.map(|(need, _)| need)
     }
 
+    /// The payload env `i`'s episode carries [kg], and the body it sits on (the end effector's,
+    /// at its centre of mass).
+    pub fn added_mass(&self, i: usize) -> (usize, f64) {
+        (self.shared.d.ee.0, self.tasks[i].added_mass)
+    }
+
     /// The joints (policy order) of env `i`'s plan; `None` while the env plans no commands.
     pub fn plan_joints(&self, i: usize) -> Option<&[f64]> {
         let t = &self.tasks[i];

@@ -11,6 +11,7 @@ pub mod keypoints;
 pub mod observation;
 pub mod reach;
 pub mod rewards;
+pub mod statics;
 pub mod workspace;
 
 pub use config::TaskConfig;
