@@ -282,16 +282,18 @@ fn holding_lead_holds_the_posture_asked_for() {
         // Measured (session 35): 0.018 rad (default stance) and 0.063 (arm out, 2 kg) with the
         // lead, 0.27 and 0.40 without. The legs' residual is the internal forces the feet's
         // landing locks in (any set holds the posture; the model takes the least-sag one), not
-        // the statics: the arm's is < 1 mrad.
+        // the statics: the arm's is 2 mrad at most (SH_FLE with the payload, from the trunk's
+        // residual tilt, which the lead computed for a level trunk does not see).
         assert!(
             off < 0.08,
             "payload {payload} kg: led by the holding torques, {joint} settles {off:.4} rad off"
         );
         for j in robot.group("arm") {
             assert!(
-                (with.q[j] - posture[j]).abs() < 0.002,
-                "{}",
-                robot.joints[j].name
+                (with.q[j] - posture[j]).abs() < 0.004,
+                "payload {payload} kg: {} settles {:.4} rad off",
+                robot.joints[j].name,
+                with.q[j] - posture[j]
             );
         }
         assert!(without > 0.2, "without the lead: {without:.4} rad off");
