@@ -348,6 +348,16 @@ mod tests {
             (&shipped.sim, &s.model, &s.ppo),
             (&expect.sim, &e.model, &e.ppo)
         );
+        // Session 34: the shipped run continued by PPO alone under implicit drive damping (the
+        // default since then, so the file's `implicit_damping = true` changes nothing).
+        let mut implicit = expect.clone();
+        assert!(implicit.sim.physics.implicit_damping);
+        implicit.train.ppo.imitation_coef = 0.0;
+        implicit.train.ppo.lr_min = 1e-8;
+        assert_eq!(
+            RunConfig::from_file(&root.join("finetune/implicit_damping.toml")).unwrap(),
+            implicit
+        );
         // Session 31: the whole-body plan in the policy's observation, from the shipped run.
         let mut plan = expect.clone();
         let task = &mut plan.sim.task;
@@ -443,7 +453,7 @@ mod tests {
         );
         assert_eq!(
             std::fs::read_dir(root.join("finetune")).unwrap().count(),
-            18,
+            19,
             "a new fine-tune config needs its line here"
         );
     }
