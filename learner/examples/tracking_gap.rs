@@ -22,7 +22,9 @@
 //! of each solved configuration's load, `sim_core::task::statics`). `TRUNK_TRACE=1` prints
 //! env 0's trunk against its plan every 0.2 s, with its worst foot's slip since the command
 //! began. The summary is also given by each command's kinematic class (`sim_core::task::reach`),
-//! with where the trunk ended from its plan.
+//! with where the trunk ended from its plan. `MODEL_ON=trunk` (a list of classes) applies all of
+//! the above only on the commands of those classes, the policy's own actions on the rest (needs
+//! the `trunk_plan` term on, like `TRUNK_MIX`).
 //! Last, the reward the training config pays for what was run, per episode (each weighted term
 //! and the total, over the episodes that ended): whether a change that tracks better is also
 //! one the reward prefers.
@@ -82,6 +84,11 @@ struct Diag {
     legs_added: Vec<(Box<dyn Controller>, f32)>,
     /// Whether those replace the policy's own leg actions (`TRUNK_REPLACE=1`).
     legs_replaced: bool,
+    /// The classes the changes above act on (`MODEL_ON=trunk,step`; all when unset): on the
+    /// other commands the policy's own actions run unchanged.
+    model_on: Option<Vec<Need>>,
+    /// The policy's own actions, for the commands outside `model_on`.
+    own: Vec<f32>,
     /// Whether to print env 0's trunk against its plan (`TRUNK_TRACE=1`).
     trace: bool,
     /// Env 0's feet (world) at its command's start, for the trace's slip.
@@ -173,6 +180,10 @@ impl Controller for Diag {
             }
         }
         self.policy.act(env, actions);
+        if self.model_on.is_some() {
+            self.own.clear();
+            self.own.extend_from_slice(actions);
+        }
         if self.arm_gain != 1.0 {
             for a in actions.chunks_mut(ad) {
                 for v in &mut a[self.arm.clone()] {
@@ -204,6 +215,16 @@ impl Controller for Diag {
                 }
             }
         }
+        if let Some(on) = &self.model_on {
+            for (i, (a, own)) in actions.chunks_mut(ad).zip(self.own.chunks(ad)).enumerate() {
+                if !env
+                    .trunk_plan_need(i)
+                    .is_some_and(|need| on.contains(&need))
+                {
+                    a.copy_from_slice(own);
+                }
+            }
+        }
     }
 }
 
@@ -225,7 +246,9 @@ fn main() -> anyhow::Result<()> {
     let assets = sim.assets().map_err(anyhow::Error::msg)?;
     let envs = 32;
     let mut env = sim.make_env(&assets, envs, 0).map_err(anyhow::Error::msg)?;
-    let commands = eval::command_set(&env.shared.workspace, &sim.task.commands, n_cmd, 1);
+    // The held-out commands (`wbc-eval --seed 1`) unless `SEED` says otherwise.
+    let seed = std::env::var("SEED").map_or(Ok(1), |v| v.parse())?;
+    let commands = eval::command_set(&env.shared.workspace, &sim.task.commands, n_cmd, seed);
     let t = &sim.task;
     let dt = env.control_dt();
     let window_from = ((t.command_period - t.tracking_window) / dt).round() as usize;
@@ -237,6 +260,22 @@ fn main() -> anyhow::Result<()> {
         added: Vec::new(),
         legs_added: Vec::new(),
         legs_replaced: std::env::var("TRUNK_REPLACE").is_ok_and(|v| v == "1"),
+        model_on: match std::env::var("MODEL_ON") {
+            Ok(list) => Some(
+                list.split(',')
+                    .map(|c| match c {
+                        "arm" => Ok(Need::Arm),
+                        "trunk" => Ok(Need::Trunk),
+                        "step" => Ok(Need::Step),
+                        _ => Err(anyhow::anyhow!(
+                            "MODEL_ON: unknown class {c:?} (arm, trunk, step)"
+                        )),
+                    })
+                    .collect::<anyhow::Result<_>>()?,
+            ),
+            Err(_) => None,
+        },
+        own: Vec::new(),
         trace: std::env::var("TRUNK_TRACE").is_ok_and(|v| v == "1"),
         feet0: Vec::new(),
         buf: Vec::new(),
