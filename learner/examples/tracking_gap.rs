@@ -263,13 +263,13 @@ fn main() -> anyhow::Result<()> {
         model_on: match std::env::var("MODEL_ON") {
             Ok(list) => Some(
                 list.split(',')
-                    .map(|c| match c {
-                        "arm" => Ok(Need::Arm),
-                        "trunk" => Ok(Need::Trunk),
-                        "step" => Ok(Need::Step),
-                        _ => Err(anyhow::anyhow!(
-                            "MODEL_ON: unknown class {c:?} (arm, trunk, step)"
-                        )),
+                    .map(|c| {
+                        Need::ALL
+                            .into_iter()
+                            .find(|n| n.name() == c)
+                            .ok_or_else(|| {
+                                anyhow::anyhow!("MODEL_ON: unknown class {c:?} (arm, trunk, step)")
+                            })
                     })
                     .collect::<anyhow::Result<_>>()?,
             ),
@@ -310,7 +310,7 @@ fn main() -> anyhow::Result<()> {
     let rec = eval::run(&mut env, &mut diag, &commands, |_, _| {});
     println!("policy: {:?}", eval::summarize(&rec));
     let needs = ReachSolver::new(env.shared.robot.clone(), &sim.task.commands).need_all(&commands);
-    for need in [Need::Arm, Need::Trunk, Need::Step] {
+    for need in Need::ALL {
         let of: Vec<_> = rec
             .iter()
             .filter(|r| r.id.is_some_and(|k| needs[k] == need))

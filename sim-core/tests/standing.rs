@@ -247,6 +247,20 @@ fn an_arm_held_out_stands_still() {
             s.qd[j]
         );
     }
+    // The same with the old explicit damping: a flexion joint still reported fast after 3 s.
+    let explicit = PhysicsConfig {
+        implicit_damping: false,
+        ..config
+    };
+    let s = settle_in(&robot, &explicit, &q, &q, 0.0);
+    let fastest = robot
+        .group("arm")
+        .map(|j| s.qd[j].abs())
+        .fold(0.0, f64::max);
+    assert!(
+        fastest > 0.5,
+        "explicit damping: the arm's fastest joint at {fastest:.3} rad/s, no limit cycle"
+    );
 }
 
 /// The statics model (`sim_core::task::statics`) gives the PD targets that hold a posture:

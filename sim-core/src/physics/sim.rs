@@ -37,12 +37,14 @@ pub struct PhysicsConfig {
     /// The drives' damping taken at the step's end velocity (backward Euler, as PhysX's
     /// implicit drives do) instead of its start: each joint's `kd · dt` joins its armature
     /// in the mass matrix while the torque keeps its explicit `−kd · q̇`, which together are
-    /// exactly the implicit damping force. The explicit damping is unstable wherever the
-    /// arm's joints couple into a mode lighter than any one joint's inertia: with the arm
-    /// held out ahead (SH_FLE 0.3, EL_FLE 0.6) the flexion joints settle into a two-step
-    /// limit cycle, their velocities flipping ±1–2 rad/s every physics step and their
-    /// torques ±50 N m, while the joints stand still (`sim-core/tests/standing.rs`); the
-    /// shipped policy's arm was in it on 30 % of its evaluation's window steps (session 34).
+    /// exactly the implicit damping force (inside the motor's torque–speed band, which clips
+    /// the explicit torque only; the reported torque is that explicit one). The explicit
+    /// damping is unstable wherever the arm's joints couple into a mode lighter than any one
+    /// joint's inertia: with the arm held out ahead (SH_FLE 0.3, EL_FLE 0.6) the flexion
+    /// joints settle into a two-step limit cycle, their velocities flipping ±1–2 rad/s every
+    /// physics step and their torques ±50 N m, while the joints stand still
+    /// (`sim-core/tests/standing.rs`); the shipped policy's arm was in it on 30 % of its
+    /// evaluation's window steps (session 34).
     /// On by default since session 34 and then not written, so a config from before keeps
     /// its hash and gets the new physics; `false` restores the old.
     #[serde(skip_serializing_if = "is_true")]
